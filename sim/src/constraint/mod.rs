@@ -1,0 +1,136 @@
+//! Behaviour functions (reference §6, "Energy Functions").
+//!
+//! A behaviour function `C(x₁, …, x_N, t)` is zero when its particles are
+//! "happy". It may be a scalar (`D = 1`) or a vector with `D` components
+//! (coincidence, `C = a − b`, has `D = 3`). The compiler (`#[constraint]`)
+//! reads such a function and emits, as straight-line `f64` code:
+//!
+//! ```text
+//! C_k                      k = 0..D          the value
+//! J_ki  = ∂C_k/∂x_i        i = 0..N          a 3-vector per particle (a Jacobian block row)
+//! Ċ_k   = Σ_i J_ki · v_i + ∂C_k/∂t           the time derivative along the motion
+//! H_kij = ∂²C_k/∂x_i∂x_j                     3×3 blocks, H_kji = H_kijᵀ
+//! ∂Ċ_k/∂x_j = Σ_i H_kijᵀ v_i + ∂²C_k/∂t∂x_j
+//! ```
+//!
+//! The particle count `N` and the dimension `D` are const generic parameters
+//! of the trait, so every per-constraint buffer is a fixed-size array on the
+//! stack (no allocation per evaluation on stable Rust).
+//!
+//! [`EnergyForce`](crate::force::EnergyForce) turns any constraint into the
+//! damped energy force of eq. 2, `fᵢ = (−ks C − kd Ċ) ∂C/∂xᵢ`.
+
+mod standard;
+
+pub use standard::*;
+
+use crate::Vec3;
+use nalgebra::Matrix3;
+
+/// First-order evaluation of a behaviour function: `C`, `J = ∂C/∂x`, `Ċ`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConstraintEval<const N: usize, const D: usize> {
+    /// `c[k] = C_k`.
+    pub c: [f64; D],
+    /// `jac[k][i] = ∂C_k/∂x_i`, the gradient of component `k` with respect to
+    /// the position of the constraint's `i`-th particle.
+    pub jac: [[Vec3; N]; D],
+    /// `cdot[k] = Ċ_k = Σ_i jac[k][i]·v_i + ∂C_k/∂t`.
+    pub cdot: [f64; D],
+}
+
+impl<const N: usize, const D: usize> Default for ConstraintEval<N, D> {
+    fn default() -> Self {
+        Self {
+            c: [0.0; D],
+            jac: [[Vec3::zeros(); N]; D],
+            cdot: [0.0; D],
+        }
+    }
+}
+
+impl<const N: usize, const D: usize> ConstraintEval<N, D> {
+    /// True when every value, Jacobian entry and `Ċ` is finite.
+    pub fn is_finite(&self) -> bool {
+        self.c.iter().all(|c| c.is_finite())
+            && self.cdot.iter().all(|c| c.is_finite())
+            && self
+                .jac
+                .iter()
+                .all(|row| row.iter().all(|g| g.iter().all(|e| e.is_finite())))
+    }
+}
+
+/// Second-order evaluation: the blocks `H_kij = ∂²C_k/∂x_i∂x_j` and `∂Ċ_k/∂x_j`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConstraintSecond<const N: usize, const D: usize> {
+    /// `hess[k][i][j][(a, b)] = ∂²C_k / ∂x_{i,a} ∂x_{j,b}`.
+    pub hess: [[[Matrix3<f64>; N]; N]; D],
+    /// `dcdot_dx[k][j][b] = ∂Ċ_k / ∂x_{j,b}`.
+    pub dcdot_dx: [[Vec3; N]; D],
+}
+
+impl<const N: usize, const D: usize> Default for ConstraintSecond<N, D> {
+    fn default() -> Self {
+        Self {
+            hess: [[[Matrix3::zeros(); N]; N]; D],
+            dcdot_dx: [[Vec3::zeros(); N]; D],
+        }
+    }
+}
+
+impl<const N: usize, const D: usize> ConstraintSecond<N, D> {
+    /// True when every entry is finite.
+    pub fn is_finite(&self) -> bool {
+        self.hess
+            .iter()
+            .flatten()
+            .flatten()
+            .all(|m| m.iter().all(|e| e.is_finite()))
+            && self
+                .dcdot_dx
+                .iter()
+                .flatten()
+                .all(|g| g.iter().all(|e| e.is_finite()))
+    }
+}
+
+/// A behaviour function over `N` particles with `D` components.
+///
+/// Implemented by the code `#[constraint]` generates; a hand implementation
+/// is possible but must keep the fused evaluations consistent with
+/// [`value`](Constraint::value).
+pub trait Constraint<const N: usize, const D: usize>: Clone + Send + Sync + 'static {
+    /// The behaviour function's name (the Rust function's name), for errors.
+    const NAME: &'static str;
+    /// Names of the scalar parameters, in declaration order.
+    const PARAMETERS: &'static [&'static str];
+    /// Whether `C` depends on time explicitly (then `Ċ` includes `∂C/∂t`).
+    const TIME_DEPENDENT: bool;
+
+    /// The particle indices, in the order of the function's `Vec3` arguments.
+    fn particles(&self) -> [usize; N];
+
+    /// The parameter values, in the order of [`PARAMETERS`](Constraint::PARAMETERS).
+    fn parameters(&self) -> Vec<f64>;
+
+    /// Build the constraint from its particles and parameter values (in the
+    /// order of [`PARAMETERS`](Constraint::PARAMETERS)); `None` when the
+    /// number of parameters is wrong. Used by scene files.
+    fn from_parts(particles: [usize; N], parameters: &[f64]) -> Option<Self>;
+
+    /// `C(x, t)` alone.
+    fn value(&self, x: &[Vec3; N], t: f64) -> [f64; D];
+
+    /// The fused `C`, `J`, `Ċ` evaluation: every shared subexpression once.
+    fn eval(&self, x: &[Vec3; N], v: &[Vec3; N], t: f64) -> ConstraintEval<N, D>;
+
+    /// The fused evaluation of [`eval`](Constraint::eval) together with the
+    /// second derivatives, sharing work between the two orders.
+    fn eval_second(
+        &self,
+        x: &[Vec3; N],
+        v: &[Vec3; N],
+        t: f64,
+    ) -> (ConstraintEval<N, D>, ConstraintSecond<N, D>);
+}

@@ -1,0 +1,1 @@
+//! Standard constraints (filled in by the compiler issue).

@@ -1,0 +1,153 @@
+//! Typed errors. Each variant names the culprit: the particle, the force and
+//! its parameter, the step, the time.
+
+use crate::Vec3;
+use thiserror::Error;
+
+/// Everything the runtime refuses, and why.
+#[derive(Clone, Debug, Error, PartialEq)]
+#[non_exhaustive]
+pub enum SimError {
+    /// A particle's mass is zero, negative or not finite.
+    #[error("particle {particle}: mass must be positive and finite, got {mass}")]
+    InvalidMass {
+        /// The particle's index (the index it would have had, when adding).
+        particle: usize,
+        /// The offending mass (kg).
+        mass: f64,
+    },
+    /// A position or velocity is not finite.
+    #[error("particle {particle}: {quantity} must be finite, got {value:?}")]
+    NonFiniteState {
+        /// The particle's index.
+        particle: usize,
+        /// "position" or "velocity".
+        quantity: &'static str,
+        /// The offending vector.
+        value: [f64; 3],
+    },
+    /// A parameter of a force, controller or collider is out of its domain.
+    #[error("{owner}: {parameter} must be {expected}, got {value}")]
+    InvalidParameter {
+        /// The object owning the parameter ("spring", "gravity", …).
+        owner: &'static str,
+        /// The parameter's name.
+        parameter: &'static str,
+        /// What the domain is ("finite", "≥ 0", …).
+        expected: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// A force or controller refers to a particle that does not exist.
+    #[error("{owner}: particle index {index} is out of range (the system has {len} particles)")]
+    ParticleOutOfRange {
+        /// The object holding the index.
+        owner: &'static str,
+        /// The offending index.
+        index: usize,
+        /// Number of particles in the system.
+        len: usize,
+    },
+    /// A step size that is not positive and finite.
+    #[error("step size must be positive and finite, got {dt}")]
+    InvalidStep {
+        /// The offending step size (s).
+        dt: f64,
+    },
+    /// A state vector of the wrong length was passed to the phase-space view.
+    #[error("state vector has length {found}, expected {expected} (6 per particle)")]
+    StateLength {
+        /// 6 × particles.
+        expected: usize,
+        /// The length given.
+        found: usize,
+    },
+    /// A force produced a non-finite value (a singular point of its law, or
+    /// overflow). The evaluation is refused; the state is untouched.
+    #[error("force `{force}` on particles {particles:?} is not finite at t = {time}")]
+    SingularForce {
+        /// The force's kind (for generated forces, the behaviour function's name).
+        force: &'static str,
+        /// The particles it acts on (empty for global forces).
+        particles: Vec<usize>,
+        /// The time of the evaluation (s).
+        time: f64,
+    },
+    /// A step produced a non-finite state and was refused; the system keeps
+    /// its last finite state.
+    #[error(
+        "{integrator}: step from t = {time} refused, particle {particle} would become non-finite"
+    )]
+    NonFiniteStep {
+        /// The integrator's name.
+        integrator: &'static str,
+        /// The time at the start of the refused step (s).
+        time: f64,
+        /// The first particle whose state became non-finite.
+        particle: usize,
+    },
+    /// An adaptive integrator could not meet its tolerance with a step above
+    /// its minimum.
+    #[error("{integrator}: step size underflow at t = {time} (h = {h})")]
+    StepSizeUnderflow {
+        /// The integrator's name.
+        integrator: &'static str,
+        /// Where it got stuck (s).
+        time: f64,
+        /// The last step size tried (s).
+        h: f64,
+    },
+}
+
+/// Require a finite value.
+pub(crate) fn check_finite(
+    owner: &'static str,
+    parameter: &'static str,
+    value: f64,
+) -> Result<(), SimError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(SimError::InvalidParameter {
+            owner,
+            parameter,
+            expected: "finite",
+            value,
+        })
+    }
+}
+
+/// Require a finite value `≥ 0`.
+pub(crate) fn check_non_negative(
+    owner: &'static str,
+    parameter: &'static str,
+    value: f64,
+) -> Result<(), SimError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::InvalidParameter {
+            owner,
+            parameter,
+            expected: "finite and ≥ 0",
+            value,
+        })
+    }
+}
+
+/// Require every component finite.
+pub(crate) fn check_vector(
+    owner: &'static str,
+    parameter: &'static str,
+    v: &Vec3,
+) -> Result<(), SimError> {
+    match v.iter().find(|e| !e.is_finite()) {
+        None => Ok(()),
+        Some(&value) => Err(SimError::InvalidParameter {
+            owner,
+            parameter,
+            expected: "finite in every component",
+            value,
+        }),
+    }
+}

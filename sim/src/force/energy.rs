@@ -1,0 +1,144 @@
+//! The damped energy force of a behaviour function (reference §6, eq. 2).
+//!
+//! ```text
+//! E  = ks/2 C·C
+//! fᵢ = Σ_k (−ks C_k − kd Ċ_k) ∂C_k/∂xᵢ          (Jᵀ times the scalar factors)
+//! ```
+//!
+//! Jacobians (Baraff & Witkin 1998), with `s_k = −ks C_k − kd Ċ_k`:
+//!
+//! ```text
+//! ∂fᵢ/∂xⱼ = Σ_k [ −J_ki (ks J_kj + kd ∂Ċ_k/∂xⱼ)ᵀ + s_k H_kij ]
+//! ∂fᵢ/∂vⱼ = −kd Σ_k J_ki J_kjᵀ
+//! ```
+//!
+//! [`Stiffness::Definite`] keeps `−ks Σ_k J_ki J_kjᵀ` (negative semi-definite
+//! by construction) plus the `s_k H_kij` terms only where `s_k H_k` is
+//! negative semi-definite, judged per component from the diagonal blocks;
+//! the non-symmetric damping term `kd J ∂Ċ/∂x` is dropped.
+
+use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
+use crate::constraint::Constraint;
+use crate::{error, SimError, Vec3};
+use nalgebra::Matrix3;
+
+/// A behaviour function `C` made into a damped energy-based force.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnergyForce<C, const N: usize, const D: usize> {
+    constraint: C,
+    particles: [usize; N],
+    /// Generalised stiffness `ks`.
+    pub ks: f64,
+    /// Generalised damping `kd`.
+    pub kd: f64,
+}
+
+impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
+    /// The energy force of `constraint` with stiffness `ks` and damping `kd`.
+    pub fn new(constraint: C, ks: f64, kd: f64) -> Self {
+        let particles = constraint.particles();
+        Self {
+            constraint,
+            particles,
+            ks,
+            kd,
+        }
+    }
+
+    /// The behaviour function.
+    pub fn constraint(&self) -> &C {
+        &self.constraint
+    }
+
+    #[inline(always)]
+    fn gather(&self, ctx: &ForceContext) -> ([Vec3; N], [Vec3; N]) {
+        (
+            self.particles.map(|i| ctx.x[i]),
+            self.particles.map(|i| ctx.v[i]),
+        )
+    }
+}
+
+impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<C, N, D> {
+    type Cache = ();
+
+    fn kind(&self) -> &'static str {
+        C::NAME
+    }
+
+    fn particles(&self) -> &[usize] {
+        &self.particles
+    }
+
+    fn validate(&self) -> Result<(), SimError> {
+        error::check_non_negative(C::NAME, "ks", self.ks)?;
+        error::check_non_negative(C::NAME, "kd", self.kd)?;
+        for (name, value) in C::PARAMETERS.iter().zip(self.constraint.parameters()) {
+            error::check_finite(C::NAME, name, value)?;
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn apply(&self, ctx: &ForceContext, f: &mut [Vec3]) {
+        let (x, v) = self.gather(ctx);
+        let e = self.constraint.eval(&x, &v, ctx.t);
+        for k in 0..D {
+            let s = -self.ks * e.c[k] - self.kd * e.cdot[k];
+            for (i, &p) in self.particles.iter().enumerate() {
+                f[p] += e.jac[k][i] * s;
+            }
+        }
+    }
+
+    fn potential_kind(&self) -> PotentialKind {
+        PotentialKind::Elastic
+    }
+
+    fn potential_energy(&self, ctx: &ForceContext) -> f64 {
+        let (x, _) = self.gather(ctx);
+        let c = self.constraint.value(&x, ctx.t);
+        0.5 * self.ks * c.iter().map(|c| c * c).sum::<f64>()
+    }
+
+    fn add_jacobians(&self, ctx: &ForceContext, mode: Stiffness, sink: &mut dyn JacobianSink) {
+        let (x, v) = self.gather(ctx);
+        let (e, h) = self.constraint.eval_second(&x, &v, ctx.t);
+        let mut keep_h = [true; D];
+        let mut s = [0.0; D];
+        for k in 0..D {
+            s[k] = -self.ks * e.c[k] - self.kd * e.cdot[k];
+            if mode == Stiffness::Definite {
+                // s_k H_k must be negative semi-definite to keep the implicit
+                // system positive definite; a positive diagonal entry proves it
+                // is not, and then the term is dropped.
+                keep_h[k] = (0..N).all(|i| {
+                    let m = h.hess[k][i][i] * s[k];
+                    m.diagonal().iter().all(|&d| d <= 0.0)
+                });
+            }
+        }
+        for i in 0..N {
+            for j in 0..N {
+                let mut kx = Matrix3::zeros();
+                let mut kv = Matrix3::zeros();
+                for k in 0..D {
+                    let ji = e.jac[k][i];
+                    kx -= ji * e.jac[k][j].transpose() * self.ks;
+                    kv -= ji * e.jac[k][j].transpose() * self.kd;
+                    if mode == Stiffness::Exact {
+                        kx -= ji * h.dcdot_dx[k][j].transpose() * self.kd;
+                    }
+                    if keep_h[k] {
+                        kx += h.hess[k][i][j] * s[k];
+                    }
+                }
+                sink.add_block(self.particles[i], self.particles[j], &kx, &kv);
+            }
+        }
+    }
+
+    fn has_jacobians(&self) -> bool {
+        true
+    }
+}

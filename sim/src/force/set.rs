@@ -1,0 +1,304 @@
+//! Force storage grouped by type.
+//!
+//! A [`ForceSet`] holds one homogeneous group per force type. An evaluation
+//! makes one dynamic call per group; inside, the loop over the group's
+//! members is monomorphized for the type, so scenes assembled at run time
+//! (scene files, the viewer) run at the speed of statically typed code.
+
+use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
+use crate::Vec3;
+use std::any::Any;
+use std::marker::PhantomData;
+
+/// Identifies one force inside a [`ForceSet`], typed by the force's type.
+///
+/// Handles stay valid for the life of the set: forces are never removed,
+/// only switched off by their own parameters (for example
+/// [`MouseSpring::active`](super::MouseSpring::active)).
+pub struct ForceHandle<F> {
+    group: usize,
+    index: usize,
+    _type: PhantomData<fn() -> F>,
+}
+
+impl<F> Clone for ForceHandle<F> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<F> Copy for ForceHandle<F> {}
+
+impl<F> std::fmt::Debug for ForceHandle<F> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ForceHandle({}, {})", self.group, self.index)
+    }
+}
+
+/// Sums of potential energy by account.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PotentialSums {
+    /// Gravitational potential energy (J).
+    pub gravitational: f64,
+    /// Elastic potential energy of springs and energy forces (J).
+    pub elastic: f64,
+}
+
+/// What a group reports when one of its members produced a non-finite force.
+#[derive(Clone, Debug)]
+pub(crate) struct Culprit {
+    pub kind: &'static str,
+    pub particles: Vec<usize>,
+}
+
+trait ErasedGroup: Send + Sync {
+    fn apply(&mut self, ctx: &ForceContext, f: &mut [Vec3]);
+    fn potential(&self, ctx: &ForceContext, sums: &mut PotentialSums);
+    fn add_jacobians(&self, ctx: &ForceContext, mode: Stiffness, sink: &mut dyn JacobianSink);
+    fn has_jacobians(&self) -> bool;
+    fn find_culprit(&self, ctx: &ForceContext, scratch: &mut [Vec3]) -> Option<Culprit>;
+    fn len(&self) -> usize;
+    fn kind(&self) -> &'static str;
+    fn as_any(&self) -> &dyn Any;
+    fn as_any_mut(&mut self) -> &mut dyn Any;
+    fn clone_box(&self) -> Box<dyn ErasedGroup>;
+}
+
+struct Group<F: Force> {
+    forces: Vec<F>,
+    cache: F::Cache,
+    dirty: bool,
+}
+
+impl<F: Force> ErasedGroup for Group<F> {
+    fn apply(&mut self, ctx: &ForceContext, f: &mut [Vec3]) {
+        if self.dirty {
+            F::prepare(&self.forces, &mut self.cache);
+            self.dirty = false;
+        }
+        F::apply_all(&self.forces, &mut self.cache, ctx, f);
+    }
+
+    fn potential(&self, ctx: &ForceContext, sums: &mut PotentialSums) {
+        for force in &self.forces {
+            match force.potential_kind() {
+                PotentialKind::None => {}
+                PotentialKind::Gravitational => sums.gravitational += force.potential_energy(ctx),
+                PotentialKind::Elastic => sums.elastic += force.potential_energy(ctx),
+            }
+        }
+    }
+
+    fn add_jacobians(&self, ctx: &ForceContext, mode: Stiffness, sink: &mut dyn JacobianSink) {
+        for force in &self.forces {
+            force.add_jacobians(ctx, mode, sink);
+        }
+    }
+
+    fn has_jacobians(&self) -> bool {
+        self.forces.iter().all(Force::has_jacobians)
+    }
+
+    fn find_culprit(&self, ctx: &ForceContext, scratch: &mut [Vec3]) -> Option<Culprit> {
+        for force in &self.forces {
+            force.apply(ctx, scratch);
+            let finite = |i: &usize| scratch[*i].iter().all(|e| e.is_finite());
+            let ok = if force.particles().is_empty() {
+                (0..scratch.len()).all(|i| finite(&i))
+            } else {
+                force.particles().iter().all(finite)
+            };
+            if !ok {
+                return Some(Culprit {
+                    kind: force.kind(),
+                    particles: force.particles().to_vec(),
+                });
+            }
+            if force.particles().is_empty() {
+                scratch.fill(Vec3::zeros());
+            } else {
+                for &i in force.particles() {
+                    scratch[i] = Vec3::zeros();
+                }
+            }
+        }
+        None
+    }
+
+    fn len(&self) -> usize {
+        self.forces.len()
+    }
+
+    fn kind(&self) -> &'static str {
+        self.forces.first().map_or("empty", Force::kind)
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn Any {
+        self
+    }
+
+    fn clone_box(&self) -> Box<dyn ErasedGroup> {
+        Box::new(Group::<F> {
+            forces: self.forces.clone(),
+            cache: F::Cache::default(),
+            dirty: true,
+        })
+    }
+}
+
+/// All force objects of a system, grouped by type.
+#[derive(Default)]
+pub struct ForceSet {
+    groups: Vec<Box<dyn ErasedGroup>>,
+}
+
+impl Clone for ForceSet {
+    fn clone(&self) -> Self {
+        Self {
+            groups: self.groups.iter().map(|g| g.clone_box()).collect(),
+        }
+    }
+}
+
+impl std::fmt::Debug for ForceSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list()
+            .entries(self.groups.iter().map(|g| (g.kind(), g.len())))
+            .finish()
+    }
+}
+
+impl ForceSet {
+    /// An empty set.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn group_index<F: Force>(&self) -> Option<usize> {
+        self.groups
+            .iter()
+            .position(|g| g.as_any().downcast_ref::<Group<F>>().is_some())
+    }
+
+    /// Add a force (unchecked: [`ParticleSystem::add_force`](crate::ParticleSystem::add_force)
+    /// validates it first).
+    pub(crate) fn push<F: Force>(&mut self, force: F) -> ForceHandle<F> {
+        let group = match self.group_index::<F>() {
+            Some(g) => g,
+            None => {
+                self.groups.push(Box::new(Group::<F> {
+                    forces: Vec::new(),
+                    cache: F::Cache::default(),
+                    dirty: true,
+                }));
+                self.groups.len() - 1
+            }
+        };
+        let g = self.groups[group]
+            .as_any_mut()
+            .downcast_mut::<Group<F>>()
+            .expect("group type matches by construction");
+        g.forces.push(force);
+        g.dirty = true;
+        ForceHandle {
+            group,
+            index: g.forces.len() - 1,
+            _type: PhantomData,
+        }
+    }
+
+    /// The force behind `handle`.
+    pub fn get<F: Force>(&self, handle: ForceHandle<F>) -> Option<&F> {
+        self.groups
+            .get(handle.group)?
+            .as_any()
+            .downcast_ref::<Group<F>>()?
+            .forces
+            .get(handle.index)
+    }
+
+    /// Mutable access to the force behind `handle` (the group's cache is
+    /// rebuilt before the next evaluation). Prefer
+    /// [`ParticleSystem::force_mut`](crate::ParticleSystem::force_mut), which
+    /// validates the change.
+    pub(crate) fn get_mut<F: Force>(&mut self, handle: ForceHandle<F>) -> Option<&mut F> {
+        let g = self
+            .groups
+            .get_mut(handle.group)?
+            .as_any_mut()
+            .downcast_mut::<Group<F>>()?;
+        g.dirty = true;
+        g.forces.get_mut(handle.index)
+    }
+
+    /// Every force of type `F`, in the order they were added.
+    pub fn of_type<F: Force>(&self) -> &[F] {
+        self.group_index::<F>()
+            .and_then(|g| self.groups[g].as_any().downcast_ref::<Group<F>>())
+            .map_or(&[], |g| &g.forces)
+    }
+
+    /// Number of groups (distinct force types).
+    pub fn group_count(&self) -> usize {
+        self.groups.len()
+    }
+
+    /// Total number of force objects.
+    pub fn len(&self) -> usize {
+        self.groups.iter().map(|g| g.len()).sum()
+    }
+
+    /// True when the set holds no force.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `(kind, count)` of each group, in insertion order (for reports).
+    pub fn summary(&self) -> Vec<(&'static str, usize)> {
+        self.groups.iter().map(|g| (g.kind(), g.len())).collect()
+    }
+
+    /// Add every force into `f` (which the caller has zeroed).
+    pub fn apply(&mut self, ctx: &ForceContext, f: &mut [Vec3]) {
+        for g in &mut self.groups {
+            g.apply(ctx, f);
+        }
+    }
+
+    /// Potential energy by account.
+    pub fn potential(&self, ctx: &ForceContext) -> PotentialSums {
+        let mut sums = PotentialSums::default();
+        for g in &self.groups {
+            g.potential(ctx, &mut sums);
+        }
+        sums
+    }
+
+    /// Add every force's Jacobian blocks into `sink`.
+    pub fn add_jacobians(&self, ctx: &ForceContext, mode: Stiffness, sink: &mut dyn JacobianSink) {
+        for g in &self.groups {
+            g.add_jacobians(ctx, mode, sink);
+        }
+    }
+
+    /// The kinds of force groups that provide no Jacobian.
+    pub fn without_jacobians(&self) -> Vec<&'static str> {
+        self.groups
+            .iter()
+            .filter(|g| !g.has_jacobians())
+            .map(|g| g.kind())
+            .collect()
+    }
+
+    /// Find the first force whose contribution is not finite (slow path,
+    /// used only after an evaluation produced a non-finite force).
+    pub(crate) fn find_culprit(&self, ctx: &ForceContext) -> Option<Culprit> {
+        let mut scratch = vec![Vec3::zeros(); ctx.x.len()];
+        self.groups
+            .iter()
+            .find_map(|g| g.find_culprit(ctx, &mut scratch))
+    }
+}

@@ -1,0 +1,112 @@
+//! Integrators: advance a [`ParticleSystem`] in time.
+//!
+//! All integrators implement one trait, [`Integrator`]: `step(system, dt)`
+//! advances the system by exactly `dt` (adaptive methods take as many
+//! internal steps as their tolerance needs). Every force evaluation is
+//! counted by the system ([`ParticleSystem::evaluations`]), the "work" of
+//! work-precision reports.
+//!
+//! | integrator | order | evaluations / step | stability (on `ẏ = λ y`) |
+//! |---|---|---|---|
+//! | [`Euler`] | 1 | 1 | `|1 + hλ| ≤ 1`: unstable for every undamped oscillation |
+//! | [`Midpoint`] | 2 | 2 | `|1 + z + z²/2| ≤ 1`: marginally unstable on the imaginary axis |
+//! | [`Rk4`] | 4 | 4 | reaches `|hω| ≤ 2√2` on the imaginary axis |
+//! | [`SymplecticEuler`] | 1 | 1 | symplectic; oscillation stable for `hω < 2` |
+//! | [`VelocityVerlet`] | 2 | 1 (2 with velocity-dependent forces) | symplectic; `hω < 2` |
+//!
+//! Each method's file states its update formula.
+//!
+//! A step that would make the state non-finite is refused with
+//! [`SimError::NonFiniteStep`] and the system keeps its previous state.
+
+mod euler;
+mod midpoint;
+mod rk4;
+mod symplectic_euler;
+mod verlet;
+
+pub use euler::Euler;
+pub use midpoint::Midpoint;
+pub use rk4::Rk4;
+pub use symplectic_euler::SymplecticEuler;
+pub use verlet::VelocityVerlet;
+
+use crate::{ParticleSystem, SimError};
+
+/// A time-stepping method.
+pub trait Integrator: Send {
+    /// The method's name, as accepted by [`by_name`].
+    fn name(&self) -> &'static str;
+
+    /// The order of accuracy `p` (global error `O(hᵖ)`).
+    fn order(&self) -> u32;
+
+    /// Advance `system` by exactly `dt` seconds.
+    ///
+    /// Errors: [`SimError::InvalidStep`] for `dt ≤ 0` or non-finite,
+    /// [`SimError::SingularForce`] from an evaluation,
+    /// [`SimError::NonFiniteStep`] for a step that blew up. On error the
+    /// system keeps the state it had before the call.
+    fn step(&mut self, system: &mut ParticleSystem, dt: f64) -> Result<(), SimError>;
+
+    /// Advance `steps` steps of `dt`.
+    fn run(&mut self, system: &mut ParticleSystem, dt: f64, steps: usize) -> Result<(), SimError> {
+        for _ in 0..steps {
+            self.step(system, dt)?;
+        }
+        Ok(())
+    }
+}
+
+/// The names [`by_name`] accepts.
+pub const NAMES: &[&str] = &["euler", "midpoint", "rk4", "symplectic-euler", "verlet"];
+
+/// An integrator from its name (see [`NAMES`]), with default settings.
+pub fn by_name(name: &str) -> Option<Box<dyn Integrator>> {
+    Some(match name {
+        "euler" => Box::new(Euler::new()),
+        "midpoint" => Box::new(Midpoint::new()),
+        "rk4" => Box::new(Rk4::new()),
+        "symplectic-euler" => Box::new(SymplecticEuler::new()),
+        "verlet" => Box::new(VelocityVerlet::new()),
+        _ => return None,
+    })
+}
+
+/// Refuse a step size that is not positive and finite.
+pub(crate) fn check_dt(dt: f64) -> Result<(), SimError> {
+    if dt.is_finite() && dt > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::InvalidStep { dt })
+    }
+}
+
+/// Phase-space buffers of a generic explicit method, kept between steps so
+/// a step allocates nothing once the system's size is stable.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Buffers {
+    bufs: Vec<Vec<f64>>,
+}
+
+impl Buffers {
+    /// `count` buffers of `dims` numbers each (reallocated only on a change of size).
+    pub(crate) fn get(&mut self, count: usize, dims: usize) -> &mut [Vec<f64>] {
+        if self.bufs.len() != count || self.bufs.first().is_some_and(|b| b.len() != dims) {
+            self.bufs = vec![vec![0.0; dims]; count];
+        }
+        &mut self.bufs
+    }
+}
+
+/// `out = y + h Σ cᵢ kᵢ`.
+#[inline]
+pub(crate) fn axpy_into(out: &mut [f64], y: &[f64], h: f64, terms: &[(f64, &[f64])]) {
+    out.copy_from_slice(y);
+    for (c, k) in terms {
+        let s = h * c;
+        for (o, ki) in out.iter_mut().zip(k.iter()) {
+            *o += s * ki;
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Shared scenes with closed forms (used by tests, benches and reports).
