@@ -1,1 +1,0 @@
-//! Shared scenes with closed forms (used by tests, benches and reports).
