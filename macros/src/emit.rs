@@ -1,0 +1,278 @@
+//! Emitting straight-line Rust for a set of output nodes.
+//!
+//! Only the nodes reachable from the outputs are emitted (dead-code pruning:
+//! the value function does not compute the Jacobian's reciprocals, and the
+//! garbage left by differentiation is never seen). They are emitted in id
+//! order, which is a topological order, one `let` per operation, so every
+//! shared subexpression is computed exactly once. Two peepholes undo the
+//! IR's canonical forms where that is cheaper:
+//!
+//! ```text
+//! a · (1/b)  →  a / b      when 1/b has no other use (else one reciprocal, many products)
+//! a + (−b)   →  a − b      when −b has no other use
+//! ```
+//!
+//! The code is plain `f64` arithmetic: no dual numbers, no interpretation.
+//! Generated locals have mixed-site hygiene, so they cannot collide with
+//! names of the user's code; constants of the user's code keep their own
+//! span, so a type error in one points at the user's line.
+
+use crate::ir::{Graph, Id, Input, Node};
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::{format_ident, quote, quote_spanned};
+
+/// How the emitted function reads its inputs.
+pub struct Sources {
+    /// Names of the position arguments (for readable locals).
+    pub positions: Vec<String>,
+    /// Parameter field names.
+    pub params: Vec<Ident>,
+    /// Whether velocities are available (`v` is an argument).
+    pub velocities: bool,
+}
+
+/// The emitted body of one function.
+pub struct Program {
+    /// The `let` statements, in order.
+    pub lets: Vec<TokenStream>,
+    /// The number of arithmetic operations (one per `let` of an operation).
+    pub ops: usize,
+    names: Vec<Option<TokenStream>>,
+    g_consts: Vec<Option<f64>>,
+}
+
+impl Program {
+    /// The expression for output node `id`: its local, or a literal.
+    pub fn value(&self, id: Id) -> TokenStream {
+        if let Some(c) = self.g_consts[id.index()] {
+            return literal(c);
+        }
+        self.names[id.index()]
+            .clone()
+            .expect("an output node was emitted")
+    }
+}
+
+fn local(prefix: &str, i: usize) -> Ident {
+    Ident::new(&format!("{prefix}{i}"), Span::mixed_site())
+}
+
+/// An `f64` literal, exactly (shortest round-trip digits).
+pub fn literal(c: f64) -> TokenStream {
+    if c.is_nan() {
+        quote!(f64::NAN)
+    } else if c == f64::INFINITY {
+        quote!(f64::INFINITY)
+    } else if c == f64::NEG_INFINITY {
+        quote!(f64::NEG_INFINITY)
+    } else if c < 0.0 {
+        let l = Literal::f64_suffixed(-c);
+        quote!((-#l))
+    } else {
+        let l = Literal::f64_suffixed(c);
+        quote!(#l)
+    }
+}
+
+/// Emit the computation of `roots`.
+pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
+    let nodes = g.nodes();
+    let live = g.live(roots);
+    let mut uses = vec![0usize; nodes.len()];
+    for (i, n) in nodes.iter().enumerate() {
+        if live[i] {
+            for c in n.children() {
+                uses[c.index()] += 1;
+            }
+        }
+    }
+    for r in roots {
+        uses[r.index()] += 1;
+    }
+    let consts: Vec<Option<f64>> = (0..nodes.len()).map(|i| g.as_const(g.node_id(i))).collect();
+    let mut names: Vec<Option<TokenStream>> = vec![None; nodes.len()];
+    let mut lets = Vec::new();
+    let mut ops = 0;
+    // Nodes folded into their single user (1/b into a/b, −b into a − b).
+    let mut folded = vec![false; nodes.len()];
+    for (i, n) in nodes.iter().enumerate() {
+        if !live[i] {
+            continue;
+        }
+        let single =
+            |id: Id, want: fn(&Node) -> bool| uses[id.index()] == 1 && want(&nodes[id.index()]);
+        match *n {
+            Node::Mul(a, b) => {
+                for x in [a, b] {
+                    if single(x, |n| matches!(n, Node::Recip(_))) {
+                        folded[x.index()] = true;
+                    }
+                }
+            }
+            Node::Add(a, b) => {
+                for x in [a, b] {
+                    if single(x, |n| matches!(n, Node::Neg(_))) {
+                        folded[x.index()] = true;
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    let operand = |names: &[Option<TokenStream>], id: Id| -> TokenStream {
+        match consts[id.index()] {
+            Some(c) => literal(c),
+            None => names[id.index()]
+                .clone()
+                .expect("children are emitted first"),
+        }
+    };
+    let inner = |id: Id| -> Id {
+        match nodes[id.index()] {
+            Node::Recip(x) | Node::Neg(x) => x,
+            _ => id,
+        }
+    };
+    for (i, n) in nodes.iter().enumerate() {
+        if !live[i] || consts[i].is_some() {
+            continue;
+        }
+        let name = match n {
+            Node::Input(Input::Pos { particle, axis }) => {
+                let id = format_ident!(
+                    "x_{}_{}",
+                    src.positions[*particle],
+                    ["x", "y", "z"][*axis],
+                    span = Span::mixed_site()
+                );
+                let x = Ident::new("x", Span::mixed_site());
+                lets.push(quote!(let #id: f64 = #x[#particle][#axis];));
+                names[i] = Some(quote!(#id));
+                continue;
+            }
+            Node::Input(Input::Vel { particle, axis }) => {
+                let id = format_ident!(
+                    "v_{}_{}",
+                    src.positions[*particle],
+                    ["x", "y", "z"][*axis],
+                    span = Span::mixed_site()
+                );
+                let v = Ident::new("v", Span::mixed_site());
+                assert!(src.velocities, "velocities are read only where they exist");
+                lets.push(quote!(let #id: f64 = #v[#particle][#axis];));
+                names[i] = Some(quote!(#id));
+                continue;
+            }
+            Node::Input(Input::Param(k)) => {
+                let field = &src.params[*k];
+                let id = format_ident!("p_{}", field, span = Span::mixed_site());
+                lets.push(quote!(let #id: f64 = self.#field;));
+                names[i] = Some(quote!(#id));
+                continue;
+            }
+            Node::Input(Input::Time) => {
+                let t = Ident::new("t", Span::mixed_site());
+                names[i] = Some(quote!(#t));
+                continue;
+            }
+            Node::Extern(k) => {
+                let e = &g.externs[*k];
+                let id = local("e", *k);
+                let path = &e.path;
+                lets.push(quote_spanned!(proc_macro2::Span::call_site()=> let #id: f64 = #path;));
+                names[i] = Some(quote!(#id));
+                continue;
+            }
+            _ if folded[i] => continue,
+            _ => local("t", i),
+        };
+        let o = |id: Id| operand(&names, id);
+        let expr = match *n {
+            Node::Const(_) | Node::Input(_) | Node::Extern(_) => {
+                unreachable!("leaves handled above")
+            }
+            Node::Add(a, b) => match (folded[a.index()], folded[b.index()]) {
+                (false, true) => {
+                    let (x, y) = (o(a), o(inner(b)));
+                    quote!(#x - #y)
+                }
+                (true, false) => {
+                    let (x, y) = (o(b), o(inner(a)));
+                    quote!(#x - #y)
+                }
+                (true, true) => {
+                    let (x, y) = (o(inner(a)), o(inner(b)));
+                    quote!(-(#x + #y))
+                }
+                (false, false) => {
+                    let (x, y) = (o(a), o(b));
+                    quote!(#x + #y)
+                }
+            },
+            Node::Mul(a, b) => match (folded[a.index()], folded[b.index()]) {
+                (false, true) => {
+                    let (x, y) = (o(a), o(inner(b)));
+                    quote!(#x / #y)
+                }
+                (true, false) => {
+                    let (x, y) = (o(b), o(inner(a)));
+                    quote!(#x / #y)
+                }
+                (true, true) => {
+                    let (x, y) = (o(inner(a)), o(inner(b)));
+                    quote!(1.0f64 / (#x * #y))
+                }
+                (false, false) => {
+                    let (x, y) = (o(a), o(b));
+                    quote!(#x * #y)
+                }
+            },
+            Node::Neg(a) => {
+                let x = o(a);
+                quote!(-#x)
+            }
+            Node::Recip(a) => {
+                let x = o(a);
+                quote!(1.0f64 / #x)
+            }
+            Node::Sqrt(a) => method(o(a), "sqrt", None),
+            Node::Exp(a) => method(o(a), "exp", None),
+            Node::Ln(a) => method(o(a), "ln", None),
+            Node::Sin(a) => method(o(a), "sin", None),
+            Node::Cos(a) => method(o(a), "cos", None),
+            Node::Tan(a) => method(o(a), "tan", None),
+            Node::Asin(a) => method(o(a), "asin", None),
+            Node::Acos(a) => method(o(a), "acos", None),
+            Node::Atan(a) => method(o(a), "atan", None),
+            Node::Abs(a) => method(o(a), "abs", None),
+            Node::Atan2(y, x) => method(o(y), "atan2", Some(o(x))),
+            Node::Powf(a, b) => method(o(a), "powf", Some(o(b))),
+            Node::Powi(a, k) => {
+                let x = o(a);
+                quote!(f64::powi(#x, #k))
+            }
+            Node::Select(op, [a, b, t, e]) => {
+                let (a, b, t, e) = (o(a), o(b), o(t), o(e));
+                let op: TokenStream = op.symbol().parse().expect("an operator");
+                quote!(if #a #op #b { #t } else { #e })
+            }
+        };
+        lets.push(quote!(let #name: f64 = #expr;));
+        ops += 1;
+        names[i] = Some(quote!(#name));
+    }
+    Program {
+        lets,
+        ops,
+        names,
+        g_consts: consts,
+    }
+}
+
+fn method(recv: TokenStream, name: &str, arg: Option<TokenStream>) -> TokenStream {
+    let m = Ident::new(name, Span::call_site());
+    match arg {
+        Some(a) => quote!(f64::#m(#recv, #a)),
+        None => quote!(f64::#m(#recv)),
+    }
+}
