@@ -17,7 +17,8 @@
 
 use crate::diff::{gradient, Forward};
 use crate::ir::{Graph, Id, Input, Node};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
+use std::rc::Rc;
 
 /// Every output of the compiler, by node.
 pub struct Derived {
@@ -33,17 +34,123 @@ pub struct Derived {
     pub dcdot_dx: Vec<Vec<Id>>,
 }
 
-/// Differentiate the components `c` of a behaviour function of `n` particles.
-pub fn derive(g: &mut Graph, c: &[Id], n: usize, time: bool) -> Derived {
-    let xs: Vec<Id> = (0..3 * n)
-        .map(|p| {
-            g.input(Input::Pos {
-                particle: p / 3,
-                axis: p % 3,
+/// The linear layer of a function: nodes `z_m = Σ_p A_mp x_p + offset`
+/// (constant coefficients, an offset free of positions and time) that feed
+/// the non-linear part. `C` depends on the positions only through them.
+struct Linear {
+    z: Vec<Id>,
+    a: Vec<Vec<(usize, f64)>>,
+}
+
+fn linear_layer(g: &Graph, roots: &[Id], m: usize) -> Linear {
+    let top = roots.iter().map(|r| r.index()).max().unwrap_or(0);
+    // lin[i]: Some(coefficients) when node i is affine in the positions.
+    let mut lin: Vec<Option<Vec<(usize, f64)>>> = Vec::with_capacity(top + 1);
+    for node in &g.nodes()[..=top] {
+        let get = |id: Id, lin: &Vec<Option<Vec<(usize, f64)>>>| lin[id.index()].clone();
+        let l = match *node {
+            Node::Input(Input::Pos { particle, axis }) => Some(vec![(3 * particle + axis, 1.0)]),
+            Node::Input(Input::Time) => None,
+            Node::Input(_) | Node::Const(_) | Node::Extern(_) => Some(vec![]),
+            Node::Add(a, b) => match (get(a, &lin), get(b, &lin)) {
+                (Some(mut x), Some(y)) => {
+                    for (p, c) in y {
+                        match x.iter_mut().find(|(q, _)| *q == p) {
+                            Some(e) => e.1 += c,
+                            None => x.push((p, c)),
+                        }
+                    }
+                    x.retain(|(_, c)| *c != 0.0);
+                    Some(x)
+                }
+                _ => None,
+            },
+            Node::Neg(a) => get(a, &lin).map(|x| x.into_iter().map(|(p, c)| (p, -c)).collect()),
+            Node::Mul(a, b) => match (g.as_const(a), get(a, &lin), get(b, &lin)) {
+                (Some(k), _, Some(y)) => Some(y.into_iter().map(|(p, c)| (p, k * c)).collect()),
+                (_, Some(x), Some(y)) if x.is_empty() && y.is_empty() => Some(vec![]),
+                _ => None,
+            },
+            ref other => {
+                let free = other
+                    .children()
+                    .iter()
+                    .all(|c| matches!(&lin[c.index()], Some(v) if v.is_empty()));
+                free.then(Vec::new)
+            }
+        };
+        lin.push(l);
+    }
+    let live = g.live(roots);
+    let mut z: Vec<Id> = Vec::new();
+    let take = |id: Id, z: &mut Vec<Id>| {
+        if matches!(&lin[id.index()], Some(v) if !v.is_empty()) && !z.contains(&id) {
+            z.push(id);
+        }
+    };
+    for r in roots {
+        take(*r, &mut z);
+    }
+    for (i, node) in g.nodes()[..=top].iter().enumerate() {
+        if live[i] && lin[i].is_none() {
+            for c in node.children() {
+                take(c, &mut z);
+            }
+        }
+    }
+    z.sort();
+    if z.len() >= m {
+        // No fewer variables than the coordinates: differentiate directly.
+        let z: Vec<Id> = (0..m)
+            .map(|p| {
+                g.nodes()
+                    .iter()
+                    .position(|n| {
+                        *n == Node::Input(Input::Pos {
+                            particle: p / 3,
+                            axis: p % 3,
+                        })
+                    })
+                    .map(|i| g.node_id(i))
             })
-        })
+            .collect::<Option<Vec<Id>>>()
+            .unwrap_or_default();
+        if z.len() == m {
+            let a = (0..m).map(|p| vec![(p, 1.0)]).collect();
+            return Linear { z, a };
+        }
+    }
+    let a = z
+        .iter()
+        .map(|id| lin[id.index()].clone().unwrap_or_default())
         .collect();
-    let vs: Vec<Id> = (0..3 * n)
+    Linear { z, a }
+}
+
+/// `Σ_k coefficient_k · ids_k`.
+fn combination(g: &mut Graph, terms: impl IntoIterator<Item = (f64, Id)>) -> Id {
+    let mut sum = g.constant(0.0);
+    for (c, id) in terms {
+        let k = g.constant(c);
+        let term = g.mul(k, id);
+        sum = g.add(sum, term);
+    }
+    sum
+}
+
+/// Differentiate the components `c` of a behaviour function of `n` particles.
+///
+/// Derivatives are taken with respect to the linear layer `z = A x` (for a
+/// distance, the three components of `a − b`; for a triangle, its two edge
+/// vectors), which has fewer variables than the coordinates, and mapped
+/// back with the constant matrix `A`:
+///
+/// ```text
+/// J_x = J_z A      H_x = Aᵀ H_z A      Ċ = J_z ż + ∂C/∂t,  ż = A v
+/// ```
+pub fn derive(g: &mut Graph, c: &[Id], n: usize, time: bool) -> Derived {
+    let m = 3 * n;
+    let vs: Vec<Id> = (0..m)
         .map(|p| {
             g.input(Input::Vel {
                 particle: p / 3,
@@ -60,33 +167,68 @@ pub fn derive(g: &mut Graph, c: &[Id], n: usize, time: bool) -> Derived {
         dcdot_dx: vec![],
     };
     for &ck in c {
-        let jac = gradient(g, ck, &xs);
+        let Linear { z, a } = linear_layer(g, &[ck], m);
+        let nz = z.len();
+        // a_t[p]: the (m, coefficient) pairs of column p of A.
+        let mut a_t: Vec<Vec<(usize, f64)>> = vec![vec![]; m];
+        for (row, coeffs) in a.iter().enumerate() {
+            for &(p, coef) in coeffs {
+                a_t[p].push((row, coef));
+            }
+        }
+        let leaves: Rc<HashSet<Id>> = Rc::new(z.iter().copied().collect());
+        let gz = gradient(g, ck, &z);
+        let jac: Vec<Id> = (0..m)
+            .map(|p| combination(g, a_t[p].iter().map(|&(r, coef)| (coef, gz[r]))))
+            .collect();
         let ct = if time {
             Forward::new(t).derive(g, ck)
         } else {
             g.constant(0.0)
         };
-        let terms: Vec<(Id, Id)> = jac.iter().copied().zip(vs.iter().copied()).collect();
+        let zdot: Vec<Id> = a
+            .iter()
+            .map(|coeffs| combination(g, coeffs.iter().map(|&(p, coef)| (coef, vs[p]))))
+            .collect();
+        let terms: Vec<(Id, Id)> = gz.iter().copied().zip(zdot.iter().copied()).collect();
         let jv = factored_dot(g, &terms);
         let cdot = g.add(jv, ct);
 
-        let m = 3 * n;
-        let mut fwd: Vec<Forward> = xs.iter().map(|&x| Forward::new(x)).collect();
-        let mut hess = vec![vec![g.constant(0.0); m]; m];
-        for q in 0..m {
+        let mut fwd: Vec<Forward> = z
+            .iter()
+            .map(|&v| Forward::with_leaves(v, leaves.clone()))
+            .collect();
+        let mut hz = vec![vec![g.constant(0.0); nz]; nz];
+        for q in 0..nz {
             for p in 0..=q {
-                let h = fwd[q].derive(g, jac[p]);
+                let h = fwd[q].derive(g, gz[p]);
+                hz[p][q] = h;
+                hz[q][p] = h;
+            }
+        }
+        // B = H_z A, then H_x = Aᵀ B (upper triangle; mirrored).
+        let b: Vec<Vec<Id>> = (0..nz)
+            .map(|r| {
+                (0..m)
+                    .map(|q| combination(g, a_t[q].iter().map(|&(s, coef)| (coef, hz[r][s]))))
+                    .collect()
+            })
+            .collect();
+        let mut hess = vec![vec![g.constant(0.0); m]; m];
+        for p in 0..m {
+            for q in p..m {
+                let h = combination(g, a_t[p].iter().map(|&(r, coef)| (coef, b[r][q])));
                 hess[p][q] = h;
                 hess[q][p] = h;
             }
         }
-        // Two ways to ∂Ċ/∂x_q; keep the one that adds fewer operations.
-        let mut via_h = Vec::with_capacity(m);
-        let mut via_fwd = Vec::with_capacity(m);
-        for q in 0..m {
+        // ∂Ċ/∂z two ways; keep the one that adds fewer operations.
+        let mut via_h = Vec::with_capacity(nz);
+        let mut via_fwd = Vec::with_capacity(nz);
+        for q in 0..nz {
             let mut s = fwd[q].derive(g, ct);
-            for p in 0..m {
-                let term = g.mul(hess[p][q], vs[p]);
+            for p in 0..nz {
+                let term = g.mul(hz[p][q], zdot[p]);
                 s = g.add(s, term);
             }
             via_h.push(s);
@@ -104,11 +246,14 @@ pub fn derive(g: &mut Graph, c: &[Id], n: usize, time: bool) -> Derived {
                 .filter(|(l, n)| **l && n.is_op())
                 .count()
         };
-        let dcdot_dx = if cost(g, &via_fwd) < cost(g, &via_h) {
+        let dcdot_dz = if cost(g, &via_fwd) < cost(g, &via_h) {
             via_fwd
         } else {
             via_h
         };
+        let dcdot_dx: Vec<Id> = (0..m)
+            .map(|q| combination(g, a_t[q].iter().map(|&(r, coef)| (coef, dcdot_dz[r]))))
+            .collect();
         out.jac.push(jac);
         out.cdot.push(cdot);
         out.hess.push(hess);
@@ -196,7 +341,8 @@ mod tests {
         let c = g.sqrt(s);
         let d = derive(&mut g, &[c], 2, false);
         let shown = g.show(d.cdot[0]);
-        assert!(shown.starts_with("(* (/ (sqrt"), "{shown}");
+        assert!(shown.contains("(/ (sqrt"), "{shown}");
+        assert_eq!(shown.matches("(/ ").count(), 1, "{shown}");
         assert_eq!(d.jac[0][3], g.neg(d.jac[0][0]));
         assert_eq!(d.hess[0][0][3], d.hess[0][3][0]);
     }

@@ -41,7 +41,8 @@
 //! partial is built, so zero terms never enter the graph.
 
 use crate::ir::{CmpOp, Graph, Id, Node};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
+use std::rc::Rc;
 
 /// `∂u/∂c` for every child `c` of `u` with `wanted(c)`. A child appearing
 /// twice (`a · a`) appears twice.
@@ -194,7 +195,9 @@ pub fn gradient(g: &mut Graph, root: Id, vars: &[Id]) -> Vec<Id> {
         .collect();
     for u in order {
         let Some(&w) = adj.get(&u) else { continue };
-        if g.is_zero(w) {
+        // Variables are independent leaves, even when one is computed from
+        // another (see derive.rs): nothing flows through them.
+        if g.is_zero(w) || vars.contains(&u) {
             continue;
         }
         for (c, p) in partials(g, u, |c| act[c.index()]) {
@@ -214,14 +217,23 @@ pub fn gradient(g: &mut Graph, root: Id, vars: &[Id]) -> Vec<Id> {
 /// Forward mode with respect to one variable, memoised per node.
 pub struct Forward {
     var: Id,
+    leaves: Rc<HashSet<Id>>,
     memo: HashMap<Id, Id>,
 }
 
 impl Forward {
     /// Derivatives with respect to the input node `var`.
     pub fn new(var: Id) -> Self {
+        Self::with_leaves(var, Rc::new(HashSet::new()))
+    }
+
+    /// Derivatives with respect to `var`, one of the independent variables
+    /// `leaves` (nodes of the graph): the others have derivative zero even
+    /// when computed from `var`.
+    pub fn with_leaves(var: Id, leaves: Rc<HashSet<Id>>) -> Self {
         Self {
             var,
+            leaves,
             memo: HashMap::new(),
         }
     }
@@ -233,6 +245,8 @@ impl Forward {
         }
         let d = if u == self.var {
             g.constant(1.0)
+        } else if self.leaves.contains(&u) {
+            g.constant(0.0)
         } else {
             let children = g.node(u).children();
             let mut dc = HashMap::new();

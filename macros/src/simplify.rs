@@ -15,7 +15,8 @@
 //! if a op b { e } else { e } → e          constant comparisons fold
 //! k · (if p { s } else { 0 }) → if p { k·s } else { 0 }   (also for −, and sign branches)
 //! (if p { s } else { e }) + (if p { s' } else { e' }) → if p { s + s' } else { e + e' }
-//! (c · x) · y → c · (x · y)     (c + x) + y → c + (x + y)
+//! c · ((c₂ · z) · y) → (c c₂ · z) · y      (c₁ x) · (c₂ y) → c₁c₂ · (x y)
+//! (c + x) + y → c + (x + y)
 //! ```
 //!
 //! Commutative operands are put in a canonical order (constants first, then
@@ -152,16 +153,32 @@ impl Graph {
             let m = self.mul(a, y);
             return self.neg(m);
         }
-        if self.as_const(a).is_none() {
-            // Constants float to the top of a product: (c · x) · y → c · (x · y).
-            for (p, other) in [(a, b), (b, a)] {
-                if let Node::Mul(x, y) = *self.node(p) {
-                    if let Some(c) = self.as_const(x) {
-                        let inner = self.mul(y, other);
-                        let c = self.constant(c);
-                        return self.mul(c, inner);
+        if let Some(c) = self.as_const(a) {
+            // A constant merges with a constant factor one level down, in
+            // place: c · ((c₂ · z) · y) → (c c₂ · z) · y.
+            if let Node::Mul(x, y) = *self.node(b) {
+                for (inner, other, first) in [(x, y, true), (y, x, false)] {
+                    if let Node::Mul(k, z) = *self.node(inner) {
+                        if let Some(c2) = self.as_const(k) {
+                            let kc = self.constant(c * c2);
+                            let merged = self.mul(kc, z);
+                            return if first {
+                                self.mul(merged, other)
+                            } else {
+                                self.mul(other, merged)
+                            };
+                        }
                     }
                 }
+            }
+        } else if let (Node::Mul(k1, x), Node::Mul(k2, y)) =
+            (self.node(a).clone(), self.node(b).clone())
+        {
+            // (c₁ x) · (c₂ y) → (c₁ c₂) · (x y)
+            if let (Some(c1), Some(c2)) = (self.as_const(k1), self.as_const(k2)) {
+                let k = self.constant(c1 * c2);
+                let xy = self.mul(x, y);
+                return self.mul(k, xy);
             }
         }
         // A factor moves into a select whose other branch is zero (or whose
