@@ -20,6 +20,7 @@ mod energy;
 pub(crate) mod error;
 pub mod force;
 pub mod integrate;
+mod layout;
 pub mod scenes;
 mod system;
 

@@ -25,6 +25,7 @@ use crate::control::{Controller, Kinematics};
 use crate::energy::Energy;
 use crate::error::{self, SimError};
 use crate::force::{Force, ForceContext, ForceHandle, ForceSet, JacobianSink, Stiffness};
+use crate::layout::{all_finite, flat};
 use crate::Vec3;
 
 /// A system of particles, its force objects and controllers.
@@ -570,9 +571,7 @@ fn check_forces(
     f: &mut [Vec3],
     controlled: &[bool],
 ) -> Result<(), SimError> {
-    // Fast path: x·0 is 0 for finite x and NaN otherwise.
-    let probe: f64 = f.iter().map(|fi| (fi.x + fi.y + fi.z) * 0.0).sum();
-    if probe == 0.0 {
+    if all_finite(flat(f)) {
         return Ok(());
     }
     let mut bad_free = false;

@@ -47,10 +47,15 @@ impl Integrator for SymplecticEuler {
             sv,
             ..
         } = sys;
-        for i in 0..x.len() {
-            let vn = v[i] + f[i] * (h * inv_mass[i]);
-            sv[i] = vn;
-            sx[i] = x[i] + vn * h;
+        for ((((x, v), f), w), (xn, vn)) in x
+            .iter()
+            .zip(v.iter())
+            .zip(f.iter())
+            .zip(inv_mass.iter())
+            .zip(sx.iter_mut().zip(sv.iter_mut()))
+        {
+            *vn = v + f * (h * w);
+            *xn = x + *vn * h;
         }
         sys.commit_stage(t + h, self.name())
     }

@@ -23,6 +23,10 @@
 //! the evaluation is refused by the system with
 //! [`SimError::SingularForce`](crate::SimError::SingularForce).
 
+mod batch;
+
+pub use batch::SpringCache;
+
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
 use crate::{error, SimError, Vec3};
 use nalgebra::Matrix3;
@@ -65,7 +69,7 @@ impl DampedSpring {
 }
 
 impl Force for DampedSpring {
-    type Cache = ();
+    type Cache = SpringCache;
 
     fn kind(&self) -> &'static str {
         "spring"
@@ -87,6 +91,14 @@ impl Force for DampedSpring {
         let fa = self.force_on_a(&ctx.x[a], &ctx.x[b], &ctx.v[a], &ctx.v[b]);
         f[a] += fa;
         f[b] -= fa;
+    }
+
+    fn prepare(forces: &[Self], cache: &mut SpringCache) {
+        cache.prepare(forces);
+    }
+
+    fn apply_all(forces: &[Self], cache: &mut SpringCache, ctx: &ForceContext, f: &mut [Vec3]) {
+        cache.apply(forces, ctx, f);
     }
 
     fn potential_kind(&self) -> PotentialKind {

@@ -1,0 +1,434 @@
+//! The batched kernel of the damped-spring group.
+//!
+//! Each spring's force is the law of
+//! [`DampedSpring::force_on_a`](super::DampedSpring::force_on_a); the kernel
+//! changes only how it is computed and summed:
+//!
+//! * **Runs.** [`SpringCache::prepare`] splits the group into maximal
+//!   stretches of consecutive springs `k` whose particles advance together,
+//!   `a_k = a₀ + k`, `b_k = b₀ + k`, with equal constants (the rows and
+//!   columns of a grid: a cloth's structural, shear and bend springs form
+//!   runs of length `N − 1` to `N(N − 1)`). Groups that do not form runs
+//!   (random networks) use the scalar loop.
+//! * **Structure of arrays.** Positions and velocities are transposed once
+//!   per evaluation into `x, y, z` arrays; inside a run every load is then
+//!   a contiguous slice and the loop over a chunk of 8 springs has no
+//!   dependence between lanes, so it vectorises (AVX-512 or AVX2 chosen at
+//!   run time, portable code otherwise).
+//! * **Scatter.** A piece's forces (at most 64 springs) are added to its
+//!   `a` particles, then subtracted from its `b` particles, in two
+//!   contiguous updates. Within a chunk the `a` indices are distinct and so
+//!   are the `b` indices; the updates run one after the other, so they are
+//!   correct even when the two ranges overlap.
+//! * **Inverse length.** On AVX-512, `1/|l|` comes from the hardware
+//!   estimate `rsqrt14` refined by two Newton steps
+//!   `y ← y (3 − |l|² y²)/2` (relative error `2⁻¹⁴ → 2⁻²⁸ → ≈ 2⁻⁵³`),
+//!   instead of a square root and a division, which would bound the kernel
+//!   by their latency. The force then agrees with the scalar law to a few
+//!   units in the last place, not bit for bit; the portable path uses
+//!   `1/√|l|²` exactly as the scalar law. Either way the order of summation
+//!   into a particle differs from the scalar loop's.
+
+use super::DampedSpring;
+use crate::force::ForceContext;
+use crate::Vec3;
+
+/// A stretch of `len` springs with `a = a0 + k`, `b = b0 + k` and the same
+/// constants.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Run {
+    len: usize,
+    a0: usize,
+    b0: usize,
+    rest: f64,
+    ks: f64,
+    kd: f64,
+}
+
+/// Runs shorter than this on average are not worth the layout change.
+const MIN_MEAN_RUN: usize = 8;
+
+/// Longest piece of a run after [`SpringCache::order_for_locality`], a
+/// multiple of [`LANES`].
+const PIECE: usize = 64;
+
+/// Springs per chunk: one AVX-512 register of `f64`.
+const LANES: usize = 8;
+
+/// The spring group's derived layout and its buffers.
+#[derive(Debug, Default)]
+pub struct SpringCache {
+    runs: Vec<Run>,
+    /// Positions, velocities and force accumulators as structure of arrays:
+    /// `[x, y, z, vx, vy, vz, fx, fy, fz]`.
+    soa: [Vec<f64>; 9],
+    batched: bool,
+}
+
+impl SpringCache {
+    /// Derive the runs from the group.
+    pub fn prepare(&mut self, springs: &[DampedSpring]) {
+        self.runs.clear();
+        let mut k = 0;
+        while k < springs.len() {
+            let first = springs[k];
+            let [a0, b0] = first.particles;
+            let mut len = 1;
+            while let Some(s) = springs.get(k + len) {
+                let same = s.particles == [a0 + len, b0 + len]
+                    && (s.rest, s.ks, s.kd) == (first.rest, first.ks, first.kd);
+                if !same {
+                    break;
+                }
+                len += 1;
+            }
+            self.runs.push(Run {
+                len,
+                a0,
+                b0,
+                rest: first.rest,
+                ks: first.ks,
+                kd: first.kd,
+            });
+            k += len;
+        }
+        self.batched = !springs.is_empty() && springs.len() >= MIN_MEAN_RUN * self.runs.len();
+        if self.batched {
+            self.order_for_locality();
+        }
+    }
+
+    /// Cut runs into pieces of at most [`PIECE`] springs and sort the
+    /// pieces by the lowest particle they touch, so that the kernel sweeps
+    /// the particles once, with every kind of spring of a neighbourhood
+    /// processed while its particles are in the L1 cache (instead of one
+    /// sweep of the whole system per kind of spring).
+    fn order_for_locality(&mut self) {
+        let mut pieces = Vec::with_capacity(self.runs.len());
+        for run in &self.runs {
+            let mut k = 0;
+            while k < run.len {
+                let len = PIECE.min(run.len - k);
+                pieces.push(Run {
+                    len,
+                    a0: run.a0 + k,
+                    b0: run.b0 + k,
+                    ..*run
+                });
+                k += len;
+            }
+        }
+        pieces.sort_by_key(|r| r.a0.min(r.b0));
+        self.runs = pieces;
+    }
+
+    /// Add the forces of every spring of the group into `f`.
+    pub fn apply(&mut self, springs: &[DampedSpring], ctx: &ForceContext, f: &mut [Vec3]) {
+        if !self.batched {
+            for s in springs {
+                let [a, b] = s.particles;
+                let fa = s.force_on_a(&ctx.x[a], &ctx.x[b], &ctx.v[a], &ctx.v[b]);
+                f[a] += fa;
+                f[b] -= fa;
+            }
+            return;
+        }
+        // Padding of one chunk past the end lets a run's tail be computed
+        // as a full chunk.
+        let n = ctx.x.len();
+        for buf in &mut self.soa {
+            buf.resize(n + LANES, 0.0);
+        }
+        dispatch(&self.runs, ctx, &mut self.soa, f);
+    }
+}
+
+/// Copy vectors into three coordinate arrays.
+#[inline(always)]
+fn transpose(v: &[Vec3], [x, y, z]: [&mut [f64]; 3]) {
+    // (The buffers are longer than `v` by the padding, which stays zero.)
+    for (((v, x), y), z) in v
+        .iter()
+        .zip(x.iter_mut())
+        .zip(y.iter_mut())
+        .zip(z.iter_mut())
+    {
+        *x = v.x;
+        *y = v.y;
+        *z = v.z;
+    }
+}
+
+/// The whole batched evaluation: transpose, every run, add back into `f`.
+#[inline(always)]
+fn evaluate<S: InvSqrt>(runs: &[Run], ctx: &ForceContext, soa: &mut [Vec<f64>; 9], f: &mut [Vec3]) {
+    let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa;
+    let n = ctx.x.len();
+    let [px, py, pz, vx, vy, vz] = [px, py, pz, vx, vy, vz].map(|b| &mut b[..]);
+    let (fx, fy, fz) = (&mut fx[..n], &mut fy[..n], &mut fz[..n]);
+    transpose(ctx.x, [px, py, pz]);
+    transpose(ctx.v, [vx, vy, vz]);
+    fx.fill(0.0);
+    fy.fill(0.0);
+    fz.fill(0.0);
+    let state = State {
+        x: [px, py, pz],
+        v: [vx, vy, vz],
+    };
+    let mut out = [fx, fy, fz];
+    all_runs::<S>(runs, &state, &mut out);
+    let [fx, fy, fz] = out;
+    for (fi, ((fx, fy), fz)) in f.iter_mut().zip(fx.iter().zip(fy.iter()).zip(fz.iter())) {
+        fi.x += fx;
+        fi.y += fy;
+        fi.z += fz;
+    }
+}
+
+/// Positions and velocities as coordinate arrays.
+struct State<'a> {
+    x: [&'a [f64]; 3],
+    v: [&'a [f64]; 3],
+}
+
+/// Force accumulators as coordinate arrays.
+type Out<'a> = [&'a mut [f64]; 3];
+
+/// How a chunk computes `1/√q` for its lanes.
+trait InvSqrt {
+    fn inv_sqrt<const W: usize>(q: [f64; W]) -> [f64; W];
+}
+
+/// `1/√q` exactly as the scalar law computes it.
+struct Exact;
+
+impl InvSqrt for Exact {
+    #[inline(always)]
+    fn inv_sqrt<const W: usize>(q: [f64; W]) -> [f64; W] {
+        q.map(|q| 1.0 / q.sqrt())
+    }
+}
+
+/// `rsqrt14` and two Newton steps (AVX-512 only).
+#[cfg(target_arch = "x86_64")]
+struct Estimate;
+
+#[cfg(target_arch = "x86_64")]
+impl InvSqrt for Estimate {
+    #[inline(always)]
+    fn inv_sqrt<const W: usize>(q: [f64; W]) -> [f64; W] {
+        if W != LANES {
+            return Exact::inv_sqrt(q);
+        }
+        let mut y = [0.0; W];
+        // SAFETY: only called from `evaluate_avx512`, which runs only after
+        // AVX-512F was detected; the pointers cover exactly 8 numbers.
+        unsafe {
+            use std::arch::x86_64::{_mm512_loadu_pd, _mm512_rsqrt14_pd, _mm512_storeu_pd};
+            _mm512_storeu_pd(
+                y.as_mut_ptr(),
+                _mm512_rsqrt14_pd(_mm512_loadu_pd(q.as_ptr())),
+            );
+        }
+        for _ in 0..2 {
+            for (y, q) in y.iter_mut().zip(&q) {
+                *y *= 1.5 - 0.5 * q * *y * *y;
+            }
+        }
+        y
+    }
+}
+
+/// Run the kernel compiled for the best instruction set this CPU has.
+fn dispatch(runs: &[Run], ctx: &ForceContext, soa: &mut [Vec<f64>; 9], f: &mut [Vec3]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F, checked just above.
+            return unsafe { evaluate_avx512(runs, ctx, soa, f) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { evaluate_avx2(runs, ctx, soa, f) };
+        }
+    }
+    evaluate::<Exact>(runs, ctx, soa, f)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn evaluate_avx512(
+    runs: &[Run],
+    ctx: &ForceContext,
+    soa: &mut [Vec<f64>; 9],
+    f: &mut [Vec3],
+) {
+    evaluate::<Estimate>(runs, ctx, soa, f)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn evaluate_avx2(runs: &[Run], ctx: &ForceContext, soa: &mut [Vec<f64>; 9], f: &mut [Vec3]) {
+    evaluate::<Exact>(runs, ctx, soa, f)
+}
+
+#[inline(always)]
+fn all_runs<S: InvSqrt>(runs: &[Run], st: &State, out: &mut Out) {
+    let mut forces = [[0.0; PIECE]; 3];
+    for run in runs {
+        piece::<S>(run, st, &mut forces);
+        let len = run.len;
+        for (f, s) in out.iter_mut().zip(&forces) {
+            for (fa, s) in f[run.a0..run.a0 + len].iter_mut().zip(&s[..len]) {
+                *fa += s;
+            }
+        }
+        for (f, s) in out.iter_mut().zip(&forces) {
+            for (fb, s) in f[run.b0..run.b0 + len].iter_mut().zip(&s[..len]) {
+                *fb -= s;
+            }
+        }
+    }
+}
+
+/// The forces on the `a` particles of one piece (at most [`PIECE`] springs),
+/// computed [`LANES`] at a time into `forces`.
+///
+/// They are added to the `a` particles and subtracted from the `b`
+/// particles only after the whole piece is computed, in two sweeps: within
+/// a piece the `a` indices are distinct and so are the `b` indices, and the
+/// two sweeps run one after the other, so they are correct even when the
+/// ranges overlap (a structural spring's `b` is the next spring's `a`);
+/// sweeping whole pieces also keeps the loads of the second sweep away from
+/// the just-issued stores of the first (a store-forwarding stall when they
+/// partly overlap).
+#[inline(always)]
+fn piece<S: InvSqrt>(run: &Run, st: &State, forces: &mut [[f64; PIECE]; 3]) {
+    let full = run.len / LANES * LANES;
+    for k in (0..full).step_by(LANES) {
+        let s = chunk::<S, LANES>(run, k, st);
+        for (f, s) in forces.iter_mut().zip(&s) {
+            f[k..k + LANES].copy_from_slice(s);
+        }
+    }
+    if full < run.len {
+        // The tail as one more full chunk: the lanes past the run's end read
+        // the particles that follow (or the buffers' padding) and their
+        // results, possibly NaN, are dropped.
+        let s = chunk::<S, LANES>(run, full, st);
+        let rest = run.len - full;
+        for (f, s) in forces.iter_mut().zip(&s) {
+            f[full..run.len].copy_from_slice(&s[..rest]);
+        }
+    }
+}
+
+/// The forces on the `a` particles of `W` consecutive springs of a run,
+/// starting at its `k`-th.
+#[inline(always)]
+fn chunk<S: InvSqrt, const W: usize>(run: &Run, k: usize, st: &State) -> [[f64; W]; 3] {
+    let (a, b) = (run.a0 + k, run.b0 + k);
+    let load = |s: &[f64], at: usize| -> [f64; W] { s[at..at + W].try_into().expect("W entries") };
+    let (xa, ya, za) = (load(st.x[0], a), load(st.x[1], a), load(st.x[2], a));
+    let (xb, yb, zb) = (load(st.x[0], b), load(st.x[1], b), load(st.x[2], b));
+    let (uxa, uya, uza) = (load(st.v[0], a), load(st.v[1], a), load(st.v[2], a));
+    let (uxb, uyb, uzb) = (load(st.v[0], b), load(st.v[1], b), load(st.v[2], b));
+    let mut l = [[0.0; W]; 3];
+    let mut q = [0.0; W];
+    for i in 0..W {
+        l[0][i] = xa[i] - xb[i];
+        l[1][i] = ya[i] - yb[i];
+        l[2][i] = za[i] - zb[i];
+        q[i] = l[0][i] * l[0][i] + l[1][i] * l[1][i] + l[2][i] * l[2][i];
+    }
+    let inv = S::inv_sqrt(q);
+    let mut s = [[0.0; W]; 3];
+    for i in 0..W {
+        let length = q[i] * inv[i];
+        let (dx, dy, dz) = (uxa[i] - uxb[i], uya[i] - uyb[i], uza[i] - uzb[i]);
+        let ldot = dx * l[0][i] + dy * l[1][i] + dz * l[2][i];
+        let mag = run.ks * (length - run.rest) + run.kd * ldot * inv[i];
+        let c = -mag * inv[i];
+        s[0][i] = l[0][i] * c;
+        s[1][i] = l[1][i] * c;
+        s[2][i] = l[2][i] * c;
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::force::Force;
+
+    /// Springs along rows and columns of a jittered grid, so that they form
+    /// runs of every length and offset (including `b = a + 1`, where a
+    /// chunk's `a` and `b` ranges overlap), plus a few stray springs.
+    fn grid(n: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<DampedSpring>) {
+        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut x = Vec::new();
+        let mut v = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                x.push(Vec3::new(
+                    j as f64 + 0.3 * rnd(),
+                    i as f64 + 0.3 * rnd(),
+                    0.3 * rnd(),
+                ));
+                v.push(Vec3::new(rnd(), rnd(), rnd()));
+            }
+        }
+        let mut springs = Vec::new();
+        for d in [1, 2, n - 1, n, n + 1, 2 * n] {
+            for a in 0..n * n - d {
+                springs.push(DampedSpring::new(a, a + d, 0.9, 30.0, 0.4));
+            }
+        }
+        springs.push(DampedSpring::new(5, 3, 1.0, 10.0, 0.0));
+        springs.push(DampedSpring::new(0, n * n - 1, 2.0, 1.0, 0.1));
+        (x, v, springs)
+    }
+
+    #[test]
+    fn the_batched_kernel_matches_the_scalar_law() {
+        for n in [3, 9, 17, 40] {
+            let (x, v, springs) = grid(n);
+            let mass = vec![1.0; x.len()];
+            let ctx = ForceContext {
+                x: &x,
+                v: &v,
+                mass: &mass,
+                t: 0.0,
+            };
+            let mut scalar = vec![Vec3::zeros(); x.len()];
+            for s in &springs {
+                s.apply(&ctx, &mut scalar);
+            }
+            let mut cache = SpringCache::default();
+            DampedSpring::prepare(&springs, &mut cache);
+            assert_eq!(
+                cache.batched,
+                n >= 9,
+                "n = {n}: only the larger grids form long runs"
+            );
+            let mut batched = vec![Vec3::zeros(); x.len()];
+            DampedSpring::apply_all(&springs, &mut cache, &ctx, &mut batched);
+            // Per-particle sums of up to ~12 terms of size ≈ 30 N, computed
+            // in a different order and with 1/|l| from a Newton-refined
+            // estimate: a few ulp of the terms.
+            let scale = springs.iter().map(|s| s.ks).fold(0.0, f64::max) * 2.0;
+            for (i, (a, b)) in scalar.iter().zip(&batched).enumerate() {
+                assert!(
+                    (a - b).norm() <= 1e-13 * scale,
+                    "n = {n}, particle {i}: {a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+}
