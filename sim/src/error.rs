@@ -97,6 +97,21 @@ pub enum SimError {
         /// The last step size tried (s).
         h: f64,
     },
+    /// A plane collider's normal is zero-length or not finite, so it
+    /// defines no plane.
+    #[error("plane collider: normal must be finite and non-zero, got {normal:?}")]
+    InvalidPlaneNormal {
+        /// The offending normal.
+        normal: [f64; 3],
+    },
+    /// A plane index that names no plane of the system.
+    #[error("plane index {index} is out of range (the system has {len} planes)")]
+    PlaneOutOfRange {
+        /// The offending index.
+        index: usize,
+        /// Number of planes in the system.
+        len: usize,
+    },
 }
 
 /// Require a finite value.

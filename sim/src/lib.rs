@@ -14,6 +14,7 @@
 //! clock, force objects grouped by type, and controllers.
 #![warn(missing_docs)]
 
+pub mod collide;
 pub mod constraint;
 pub mod control;
 mod energy;
@@ -24,6 +25,7 @@ mod layout;
 pub mod scenes;
 mod system;
 
+pub use collide::{Colliding, ContactSettings, Friction, PlaneCollider, Policy};
 pub use constraint::{Constraint, ConstraintEval, ConstraintSecond};
 pub use control::{CircleMotor, Controller, Fixed};
 pub use energy::Energy;

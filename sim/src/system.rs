@@ -46,6 +46,9 @@ pub struct ParticleSystem {
     pub(crate) sv: Vec<Vec3>,
     evaluations: u64,
     revision: u64,
+    /// Plane colliders (collide/). `None` for a scene without planes, so
+    /// that it runs no contact code: one branch per force evaluation.
+    pub(crate) colliders: Option<Box<crate::collide::ColliderSet>>,
 }
 
 impl ParticleSystem {
@@ -310,7 +313,7 @@ impl ParticleSystem {
         self.revision
     }
 
-    fn touch(&mut self) {
+    pub(crate) fn touch(&mut self) {
         self.revision = self.revision.wrapping_add(1);
     }
 
@@ -327,7 +330,13 @@ impl ParticleSystem {
             t: self.t,
         };
         self.forces.apply(&ctx, &mut self.f);
-        check_forces(&self.forces, &ctx, &mut self.f, &self.controlled)
+        check_forces(&self.forces, &ctx, &mut self.f, &self.controlled)?;
+        // Resting-contact and friction forces of plane colliders, after all
+        // other forces (collide/contact.rs); skipped without planes.
+        if let Some(c) = &self.colliders {
+            c.add_contact_forces(&self.x, &self.v, &self.inv_mass, &mut self.f);
+        }
+        Ok(())
     }
 
     /// Compute the forces at a trial state (`x`, `v` in the stage buffers,
@@ -348,7 +357,12 @@ impl ParticleSystem {
             t,
         };
         self.forces.apply(&ctx, f);
-        check_forces(&self.forces, &ctx, f, &self.controlled)
+        check_forces(&self.forces, &ctx, f, &self.controlled)?;
+        // Resting-contact and friction forces, as in `compute_forces`.
+        if let Some(c) = &self.colliders {
+            c.add_contact_forces(&self.sx, &self.sv, &self.inv_mass, f);
+        }
+        Ok(())
     }
 
     /// Add every force's Jacobian blocks `∂fᵢ/∂xⱼ`, `∂fᵢ/∂vⱼ` at the

@@ -1,0 +1,136 @@
+//! Resting contact and friction forces (reference §7.3), added inside every
+//! force evaluation after all force objects, so that every integrator, at
+//! every stage, sees them.
+//!
+//! A free particle is *in contact* with plane `(P, N)` when it is on the
+//! plane and not moving through it,
+//!
+//! ```text
+//! |d| = |(X − P)·N| ≤ tolerance   and   |vₙ| = |N·v| ≤ rest_speed,
+//! ```
+//!
+//! and the contact is *active* when the applied force `f` (the sum of every
+//! force object) pushes it into the plane, `N·f < 0`. An active contact
+//! exerts the normal force `f_c = −(N·f) N = λ N` with load `λ = −N·f > 0`,
+//! which cancels the normal part of `f`; when `f` points away no force is
+//! exerted and the particle leaves (contact breaks by itself).
+//!
+//! With several planes (corners), the loads `λ_k ≥ 0` solve the small
+//! complementarity problem `N_k·(f + Σ_q λ_q N_q) ≥ 0`, `λ_k ≥ 0`, one of
+//! them zero, by projected Gauss–Seidel (`λ_k ← max(0, λ_k − N_k·f̃)`): exact
+//! after one sweep for mutually orthogonal planes, geometric convergence
+//! otherwise ([`MAX_SWEEPS`] sweeps at most).
+//!
+//! Friction of each active contact, with `vₜ = v − (N·v)N` and `f̃` the
+//! force after the normal loads:
+//!
+//! ```text
+//! Linear { k_f }  f̃ += −k_f λ vₜ                          (reference §7.3)
+//! NonSlip         f̃ = 0                                    (stays put)
+//! Coulomb sliding, |vₜ| > v_s:  f̃ += −μ_k λ vₜ/|vₜ|
+//! Coulomb sticking, |vₜ| ≤ v_s: f̃ = 0            if |f̃ₜ| ≤ μ_s λ (static)
+//!                               f̃ += −μ_k λ f̃ₜ/|f̃ₜ|  otherwise (breaks away)
+//! ```
+//!
+//! The Coulomb law is regularised at `vₜ = 0` by the stick speed `v_s`
+//! ([`ContactSettings::stick_speed`](super::ContactSettings::stick_speed)):
+//! below it the direction `vₜ/|vₜ|` (undefined at 0, and flipping sign with
+//! rounding) is not used; instead the particle sticks, and the collision
+//! stepper zeroes `vₜ` of sticking contacts between steps, so a held
+//! particle is exactly at rest. A sliding particle that stops within a step
+//! (its `vₜ` reverses) is caught by the stepper, which stops it there.
+
+use super::plane::Friction;
+use super::set::ColliderSet;
+use crate::Vec3;
+
+/// At most this many planes are resolved at once for one particle (a
+/// corner of three planes needs three); contacts beyond it are ignored in
+/// that evaluation.
+pub const MAX_CONTACTS: usize = 8;
+
+/// Projected Gauss–Seidel sweeps for the loads of several contacts.
+pub const MAX_SWEEPS: usize = 16;
+
+impl ColliderSet {
+    /// Add the contact and friction forces of every active contact to the
+    /// accumulators `f`, at positions `x` and velocities `v`. Controlled
+    /// particles (`inv_mass = 0`) are skipped.
+    pub(crate) fn add_contact_forces(
+        &self,
+        x: &[Vec3],
+        v: &[Vec3],
+        inv_mass: &[f64],
+        f: &mut [Vec3],
+    ) {
+        let s = &self.settings;
+        let mut contacts = [0usize; MAX_CONTACTS];
+        for (i, fi) in f.iter_mut().enumerate() {
+            if inv_mass[i] == 0.0 {
+                continue;
+            }
+            let mut count = 0;
+            for (k, plane) in self.planes.iter().enumerate() {
+                if plane.distance(&x[i]).abs() <= s.tolerance
+                    && plane.normal().dot(&v[i]).abs() <= s.rest_speed
+                    && count < MAX_CONTACTS
+                {
+                    contacts[count] = k;
+                    count += 1;
+                }
+            }
+            if count > 0 {
+                *fi = self.contact_force(&contacts[..count], *fi, &v[i]);
+            }
+        }
+    }
+
+    /// The force on one particle with applied force `f` and velocity `v`
+    /// touching the planes `contacts`, after contact and friction.
+    fn contact_force(&self, contacts: &[usize], f: Vec3, v: &Vec3) -> Vec3 {
+        let mut load = [0.0f64; MAX_CONTACTS];
+        let mut fc = f;
+        let scale = f.norm() * 1e-15;
+        for _ in 0..MAX_SWEEPS {
+            let mut change = 0.0f64;
+            for (k, &p) in contacts.iter().enumerate() {
+                let n = self.planes[p].normal();
+                let new = (load[k] - n.dot(&fc)).max(0.0);
+                fc += n * (new - load[k]);
+                change = change.max((new - load[k]).abs());
+                load[k] = new;
+            }
+            if contacts.len() == 1 || change <= scale {
+                break;
+            }
+        }
+        for (k, &p) in contacts.iter().enumerate() {
+            let lambda = load[k];
+            if lambda <= 0.0 {
+                continue;
+            }
+            let plane = &self.planes[p];
+            let n = plane.normal();
+            let vt = v - n * n.dot(v);
+            match plane.friction() {
+                Friction::None => {}
+                Friction::Linear { k_f } => fc -= vt * (k_f * lambda),
+                Friction::NonSlip => return Vec3::zeros(),
+                Friction::Coulomb { mu_s, mu_k } => {
+                    let speed = vt.norm();
+                    if speed > self.settings.stick_speed {
+                        fc -= vt * (mu_k * lambda / speed);
+                    } else {
+                        let ft = fc - n * n.dot(&fc);
+                        let push = ft.norm();
+                        if push <= mu_s * lambda {
+                            return Vec3::zeros();
+                        }
+                        fc -= ft * (mu_k * lambda / push);
+                    }
+                }
+            }
+        }
+        fc
+    }
+}
