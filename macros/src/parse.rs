@@ -67,6 +67,12 @@ pub fn lower(cx: &Ctxt, g: &mut Graph, sig: &Signature, body: &Block) -> Option<
         };
         scope.insert(ident.to_string(), value);
     }
+    for ident in &sig.rejected {
+        scope.insert(ident.to_string(), Value::Poison);
+    }
+    // Without a valid return type the body cannot be checked against it:
+    // report the signature alone.
+    sig.output?;
     let mut l = Lowering {
         g,
         cx,
@@ -631,6 +637,19 @@ impl Lowering<'_> {
                 }
                 let recv = args.remove(0);
                 self.apply(last, &last.to_string(), recv, &args, c)
+            }
+            _ if p
+                .path
+                .get_ident()
+                .is_some_and(|i| self.lookup(&i.to_string()).is_some()) =>
+            {
+                // A binding called as a function: it can only be a rejected
+                // closure, already reported.
+                if !matches!(self.lookup(&last.to_string()), Some(Value::Poison)) {
+                    self.cx
+                        .error_spanned_by(&c.func, "only functions can be called: this is a value");
+                }
+                Value::Poison
             }
             _ => {
                 self.cx.error_spanned_by(

@@ -60,6 +60,9 @@ pub struct Signature {
     pub time: Option<Ident>,
     /// The shape of `C`; `None` when the return type was rejected.
     pub output: Option<Output>,
+    /// Arguments that were rejected (bound to a poisoned value in the body,
+    /// so their uses add no errors).
+    pub rejected: Vec<Ident>,
 }
 
 /// Whether `ty` names `Vec3` (or `Vector3<f64>`), through any path.
@@ -115,6 +118,7 @@ pub fn parse(cx: &Ctxt, item: &ItemFn) -> Signature {
         params: Vec::new(),
         time: None,
         output: None,
+        rejected: Vec::new(),
     };
     for arg in &sig.inputs {
         let FnArg::Typed(pt) = arg else {
@@ -161,6 +165,7 @@ pub fn parse(cx: &Ctxt, item: &ItemFn) -> Signature {
                 r,
                 "references are not supported: take the argument by value (`a: Vec3` or `k: f64`)",
             );
+            out.rejected.push(ident);
             continue;
         } else if is_vec3(ty) {
             if time {
@@ -184,6 +189,7 @@ pub fn parse(cx: &Ctxt, item: &ItemFn) -> Signature {
                 ty,
                 "unsupported argument type: a behaviour function takes `Vec3` positions and `f64` parameters (mark the time argument `#[time] t: f64`)",
             );
+            out.rejected.push(ident);
             continue;
         };
         out.args.push((ident, kind));

@@ -1,0 +1,304 @@
+//! The generated derivatives agree with finite differences.
+//!
+//! For every standard constraint and several test functions mixing the
+//! intrinsics, on 1,000 random states each (proptest):
+//!
+//! * `J` against central differences of the generated `value`;
+//! * `H` (from `eval_second`) against central differences of the generated `J`;
+//! * `∂Ċ/∂x` against central differences of the generated `Ċ`;
+//! * `Ċ` against the central time derivative of `C` along the moving state
+//!   `x(s) = x + s v`, `t(s) = t + s`;
+//! * the fused functions (`eval`, `eval_second`, `value_gradient`,
+//!   `value_gradient_hessian`) against each other.
+//!
+//! Tolerance. The five-point central difference with step `h` has
+//! truncation error `h⁴/30 |f⁽⁵⁾|` and rounding error about `ε |f| / h`
+//! (`ε = 2.2e-16`). With `h = 1e-4` and the states kept a fixed distance
+//! away from singular points (so that `f` and its first five derivatives
+//! stay below about 1e6), both are below `1e-10`; we accept
+//! `1e-6 (1 + |derivative|)`, with margin for the worst conditioned states
+//! and still far below the O(1) error of a wrong rule.
+
+use phasespace::prelude::*;
+use phasespace::sim::constraint::{
+    Angle, Coincidence, Distance, MovingPin, PointOnCircle, PointOnPlane, TetrahedronVolume,
+    TriangleArea,
+};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+
+const H: f64 = 1e-4;
+const TOL: f64 = 1e-6;
+
+/// Dihedral angle of the benchmark (scenes/README.md §4).
+#[constraint]
+fn dihedral(a: Vec3, b: Vec3, c: Vec3, d: Vec3, theta0: f64) -> f64 {
+    let b1 = b - a;
+    let b2 = c - b;
+    let b3 = d - c;
+    let n1 = b1.cross(&b2);
+    let n2 = b2.cross(&b3);
+    let m1 = n1.cross(&(b2 / b2.norm()));
+    m1.dot(&n2).atan2(n1.dot(&n2)) - theta0
+}
+
+/// Logs, exponentials, trigonometry and a parameter in an exponent.
+#[constraint]
+fn mix_transcendental(a: Vec3, b: Vec3, k: f64) -> f64 {
+    let d = a - b;
+    (d.norm_squared() + 1.0).ln() * k.exp() + d.x.sin() * d.y.cos() - (0.5 * d.z).tan()
+        + (d.x * d.x + 2.0).powf(k)
+}
+
+/// Normalisation, a branch, integer and real powers, `abs` and `sqrt`.
+#[constraint]
+fn mix_piecewise(a: Vec3, b: Vec3, c: Vec3) -> f64 {
+    let u = (b - a).normalize();
+    let w = c - a;
+    let s = u.dot(&w);
+    if s > 0.0 {
+        s.powi(3) + w.norm().sqrt() - 1.0 / (1.0 + w.y.powi(-2))
+    } else {
+        (s * s + 1.0).sqrt().powf(1.5) - w.z.abs()
+    }
+}
+
+/// Time, `atan2`, `asin`, `acos`, `atan`, `min`, `max`, a cross product.
+#[constraint]
+fn mix_timed(a: Vec3, b: Vec3, #[time] t: f64, w: f64) -> f64 {
+    let d = a - b;
+    let e = Vec3::new(t, 1.0, 2.0);
+    (d.x * t.cos() + d.y * (w * t).sin()).atan2(1.0 + d.z * d.z)
+        + (0.3 * d.norm()).min(0.6).asin()
+        + e.cross(&d).norm().max(0.05) * (0.2 * d.x).acos()
+        + (d.y * t).atan()
+}
+
+/// A vector function with a time dependence.
+#[constraint]
+fn mix_vector(a: Vec3, b: Vec3, #[time] t: f64) -> Vec3 {
+    let d = a - b;
+    d.cross(&Vec3::new(1.0, 2.0, 3.0)) * d.norm()
+        + Vec3::new(d.x.exp(), d.y.atan(), (t * d.z).sin())
+}
+
+fn close(what: &str, analytic: f64, fd: f64) -> Result<(), TestCaseError> {
+    let tol = TOL * (1.0 + analytic.abs());
+    prop_assert!(
+        (analytic - fd).abs() <= tol,
+        "{what}: analytic {analytic:e}, finite difference {fd:e}, diff {:e} > {tol:e}",
+        (analytic - fd).abs()
+    );
+    Ok(())
+}
+
+fn shifted<const N: usize>(x: &[Vec3; N], p: usize, h: f64) -> [Vec3; N] {
+    let mut y = *x;
+    y[p / 3][p % 3] += h;
+    y
+}
+
+/// Every check of the module docs for one constraint at one state.
+/// The five-point central difference `f'(0) ≈ [8 (f(h) − f(−h)) − (f(2h) − f(−2h))] / 12h`.
+fn fd(f: impl Fn(f64) -> f64) -> f64 {
+    (8.0 * (f(H) - f(-H)) - (f(2.0 * H) - f(-2.0 * H))) / (12.0 * H)
+}
+
+/// Every check of the module docs for one constraint at one state.
+fn check<C: Constraint<N, D>, const N: usize, const D: usize>(
+    c: &C,
+    x: [Vec3; N],
+    v: [Vec3; N],
+    t: f64,
+) -> Result<(), TestCaseError> {
+    let (e, s) = c.eval_second(&x, &v, t);
+    let e1 = c.eval(&x, &v, t);
+    let value = c.value(&x, t);
+    for k in 0..D {
+        // The fused functions agree (to rounding: they may factor differently).
+        close("eval vs value", e1.c[k], value[k])?;
+        close("eval_second vs eval: C", e.c[k], e1.c[k])?;
+        close("eval_second vs eval: Ċ", e.cdot[k], e1.cdot[k])?;
+        for p in 0..3 * N {
+            close(
+                "eval_second vs eval: J",
+                e.jac[k][p / 3][p % 3],
+                e1.jac[k][p / 3][p % 3],
+            )?;
+        }
+        // Ċ along the motion, including ∂C/∂t.
+        let along = fd(|h| {
+            let y: [Vec3; N] = std::array::from_fn(|i| x[i] + v[i] * h);
+            c.value(&y, t + h)[k]
+        });
+        close("Ċ vs d/ds C(x + s v, t + s)", e.cdot[k], along)?;
+        for p in 0..3 * N {
+            let (i, a) = (p / 3, p % 3);
+            let dj = fd(|h| c.value(&shifted(&x, p, h), t)[k]);
+            close(&format!("J[{k}][{i}][{a}]"), e.jac[k][i][a], dj)?;
+            let dcdot = fd(|h| c.eval(&shifted(&x, p, h), &v, t).cdot[k]);
+            close(&format!("∂Ċ[{k}]/∂x[{i}][{a}]"), s.dcdot_dx[k][i][a], dcdot)?;
+            for q in 0..3 * N {
+                let (j, b) = (q / 3, q % 3);
+                // H[k][j][i][(b, a)] = ∂J[k][j][b] / ∂x[i][a]
+                let dh = fd(|h| c.eval(&shifted(&x, p, h), &v, t).jac[k][j][b]);
+                close(
+                    &format!("H[{k}][{j}][{i}][({b},{a})]"),
+                    s.hess[k][j][i][(b, a)],
+                    dh,
+                )?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn vecs<const N: usize>(c: &[f64]) -> [Vec3; N] {
+    std::array::from_fn(|i| Vec3::new(c[3 * i], c[3 * i + 1], c[3 * i + 2]))
+}
+
+fn coords(n: usize) -> impl Strategy<Value = (Vec<f64>, Vec<f64>, f64, f64)> {
+    (
+        prop::collection::vec(-1.0f64..1.0, 3 * n),
+        prop::collection::vec(-1.0f64..1.0, 3 * n),
+        -2.0f64..2.0,
+        0.0f64..1.0,
+    )
+}
+
+fn min_pair_distance(x: &[Vec3]) -> f64 {
+    let mut m = f64::INFINITY;
+    for i in 0..x.len() {
+        for j in i + 1..x.len() {
+            m = m.min((x[i] - x[j]).norm());
+        }
+    }
+    m
+}
+
+proptest! {
+    // 1,000 accepted cases per test; rejections (states near a singular
+    // point) are redrawn.
+    #![proptest_config(ProptestConfig { cases: 1000, max_global_rejects: 1_000_000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn distance((x, v, t, p) in coords(2)) {
+        let x: [Vec3; 2] = vecs(&x);
+        prop_assume!(min_pair_distance(&x) > 0.1);
+        check(&Distance { particles: [0, 1], r: p }, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn coincidence((x, v, t, _p) in coords(2)) {
+        check(&Coincidence { particles: [0, 1] }, vecs(&x), vecs(&v), t)?;
+    }
+
+    #[test]
+    fn angle((x, v, t, p) in coords(3)) {
+        let x: [Vec3; 3] = vecs(&x);
+        let (u, w) = (x[0] - x[1], x[2] - x[1]);
+        // Away from degenerate edges and from θ = 0, π (|u × w| = 0).
+        prop_assume!(u.norm() > 0.1 && w.norm() > 0.1 && u.cross(&w).norm() > 0.05 * u.norm() * w.norm());
+        check(&Angle { particles: [0, 1, 2], theta0: p }, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn triangle_area((x, v, t, p) in coords(3)) {
+        let x: [Vec3; 3] = vecs(&x);
+        prop_assume!((x[1] - x[0]).cross(&(x[2] - x[0])).norm() > 0.02);
+        check(&TriangleArea { particles: [0, 1, 2], a0: p }, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn tetrahedron_volume((x, v, t, p) in coords(4)) {
+        check(&TetrahedronVolume { particles: [0, 1, 2, 3], v0: p }, vecs(&x), vecs(&v), t)?;
+    }
+
+    #[test]
+    fn point_on_plane((x, v, t, p) in coords(1), n in prop::array::uniform3(-1.0f64..1.0)) {
+        prop_assume!(Vec3::from(n).norm() > 0.1);
+        let c = PointOnPlane { particles: [0], px: p, py: -p, pz: 0.5, nx: n[0], ny: n[1], nz: n[2] };
+        check(&c, vecs(&x), vecs(&v), t)?;
+    }
+
+    #[test]
+    fn point_on_circle((x, v, t, p) in coords(1), n in prop::array::uniform3(-1.0f64..1.0)) {
+        let n = Vec3::from(n);
+        prop_assume!(n.norm() > 0.1);
+        let x: [Vec3; 1] = vecs(&x);
+        let d = x[0] - Vec3::new(0.1, 0.2, -0.1);
+        let nn = n.normalize();
+        // Away from the axis, where the nearest point of the circle is undefined.
+        prop_assume!((d - nn * d.dot(&nn)).norm() > 0.1);
+        let c = PointOnCircle { particles: [0], cx: 0.1, cy: 0.2, cz: -0.1, nx: n.x, ny: n.y, nz: n.z, r: p };
+        check(&c, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn moving_pin((x, v, t, p) in coords(1)) {
+        let c = MovingPin { particles: [0], cx: 0.5, cy: -0.5, cz: 0.25, r: p, omega: 2.5 };
+        check(&c, vecs(&x), vecs(&v), t)?;
+    }
+
+    #[test]
+    fn dihedral_angle((x, v, t, p) in coords(4)) {
+        let x: [Vec3; 4] = vecs(&x);
+        let (b1, b2, b3) = (x[1] - x[0], x[2] - x[1], x[3] - x[2]);
+        // Both triangles away from degenerate (the angle is undefined there).
+        prop_assume!(b2.norm() > 0.1 && b1.cross(&b2).norm() > 0.05 && b2.cross(&b3).norm() > 0.05);
+        check(&Dihedral { particles: [0, 1, 2, 3], theta0: p }, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn transcendental_mix((x, v, t, p) in coords(2)) {
+        check(&MixTranscendental { particles: [0, 1], k: p }, vecs(&x), vecs(&v), t)?;
+    }
+
+    #[test]
+    fn piecewise_mix((x, v, t, _p) in coords(3)) {
+        let x: [Vec3; 3] = vecs(&x);
+        let u = x[1] - x[0];
+        let w = x[2] - x[0];
+        // Away from the branch switch (s = 0), the kink of |w_z| and the pole of w_y⁻².
+        prop_assume!(u.norm() > 0.1 && u.normalize().dot(&w).abs() > 0.01 && w.z.abs() > 0.01 && w.y.abs() > 0.05);
+        check(&MixPiecewise { particles: [0, 1, 2] }, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn timed_mix((x, v, t, p) in coords(2)) {
+        let x: [Vec3; 2] = vecs(&x);
+        let d = x[0] - x[1];
+        let e = Vec3::new(t, 1.0, 2.0);
+        // Away from the kinks of min and max.
+        prop_assume!((0.3 * d.norm() - 0.6).abs() > 0.01 && (e.cross(&d).norm() - 0.05).abs() > 0.01);
+        check(&MixTimed { particles: [0, 1], w: p }, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn vector_mix((x, v, t, _p) in coords(2)) {
+        let x: [Vec3; 2] = vecs(&x);
+        prop_assume!(min_pair_distance(&x) > 0.1);
+        check(&MixVector { particles: [0, 1] }, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn gradient_and_hessian_functions_match_eval((x, v, t, p) in coords(4)) {
+        let x: [Vec3; 4] = vecs(&x);
+        let (b1, b2, b3) = (x[1] - x[0], x[2] - x[1], x[3] - x[2]);
+        prop_assume!(b2.norm() > 0.1 && b1.cross(&b2).norm() > 0.05 && b2.cross(&b3).norm() > 0.05);
+        let c = Dihedral { particles: [0, 1, 2, 3], theta0: p };
+        let (e, s) = c.eval_second(&x, &vecs(&v), t);
+        let (c1, j1) = c.value_gradient(&x, t);
+        let (c2, j2, h2) = c.value_gradient_hessian(&x, t);
+        prop_assert_eq!(c1, c2);
+        close("value_gradient C", c1[0], e.c[0])?;
+        for i in 0..4 {
+            prop_assert!((j1[0][i] - e.jac[0][i]).norm() <= 1e-12 * (1.0 + e.jac[0][i].norm()));
+            prop_assert_eq!(j1[0][i], j2[0][i]);
+            for j in 0..4 {
+                prop_assert!((h2[0][i][j] - s.hess[0][i][j]).norm() <= 1e-12 * (1.0 + s.hess[0][i][j].norm()));
+                prop_assert_eq!(h2[0][i][j], h2[0][j][i].transpose());
+            }
+        }
+    }
+}

@@ -1,0 +1,8 @@
+use phasespace::prelude::*;
+
+#[constraint]
+fn f(a: Vec3, b: Vec3) -> f64 {
+    (a - b).norm() - rest_length
+}
+
+fn main() {}

@@ -1,0 +1,8 @@
+use phasespace::prelude::*;
+
+#[constraint]
+fn f(a: Vec3, b: Vec3) -> (f64, f64) {
+    (a.x, b.x)
+}
+
+fn main() {}
