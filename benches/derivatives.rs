@@ -1,0 +1,133 @@
+//! Group `derivatives`: ns per evaluation of the three behaviour functions
+//! of `scenes/README.md` §4 (distance, triangle area, dihedral angle), in the
+//! variants `val` (C), `val+grad` (C, J) and `val+grad+hess` (C, J, H), and
+//! also the runtime's fused `eval` (C, J, Ċ) and `eval_second` (+ H, ∂Ċ/∂x).
+//! Inputs: coordinates uniform in [-1, 1], the parameter uniform in [0, 1],
+//! from xorshift64* seeded 0x9E3779B97F4A7C15; 256 input sets cycled;
+//! outputs written to a ring buffer through `black_box`.
+//!
+//! Targets (best of CasADi and SymPy, gcc -O3 -march=native, this machine):
+//! distance 2.8 / 5.5 / 18 ns, area 3.9 / 9.6 / 59 ns, dihedral 28 / 43 / 254 ns.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use phasespace::prelude::*;
+use std::hint::black_box;
+
+#[constraint]
+fn dist(a: Vec3, b: Vec3, r: f64) -> f64 {
+    (a - b).norm() - r
+}
+
+#[constraint]
+fn area(a: Vec3, b: Vec3, c: Vec3, a0: f64) -> f64 {
+    0.5 * (b - a).cross(&(c - a)).norm() - a0
+}
+
+#[constraint]
+fn dihedral(a: Vec3, b: Vec3, c: Vec3, d: Vec3, theta0: f64) -> f64 {
+    let b1 = b - a;
+    let b2 = c - b;
+    let b3 = d - c;
+    let n1 = b1.cross(&b2);
+    let n2 = b2.cross(&b3);
+    let m1 = n1.cross(&(b2 / b2.norm()));
+    m1.dot(&n2).atan2(n1.dot(&n2)) - theta0
+}
+
+const SETS: usize = 256;
+
+struct XorShift64Star(u64);
+
+impl XorShift64Star {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn inputs<const N: usize>() -> Vec<([Vec3; N], f64)> {
+    let mut rng = XorShift64Star(0x9E37_79B9_7F4A_7C15);
+    (0..SETS)
+        .map(|_| {
+            let x = std::array::from_fn(|_| {
+                Vec3::new(
+                    rng.unit() * 2.0 - 1.0,
+                    rng.unit() * 2.0 - 1.0,
+                    rng.unit() * 2.0 - 1.0,
+                )
+            });
+            (x, rng.unit())
+        })
+        .collect()
+}
+
+macro_rules! bench_function_of {
+    ($group:expr, $label:literal, $ty:ident, $n:literal, $param:ident) => {{
+        let sets = inputs::<$n>();
+        let cs: Vec<$ty> = sets
+            .iter()
+            .map(|(_, p)| $ty {
+                particles: std::array::from_fn(|i| i),
+                $param: *p,
+            })
+            .collect();
+        let v = [Vec3::zeros(); $n];
+        let mut k = 0usize;
+        let mut ring_c = vec![[0.0; 1]; SETS];
+        $group.bench_function(concat!($label, "/val"), |b| {
+            b.iter(|| {
+                k = (k + 1) % SETS;
+                ring_c[k] = cs[k].value(&sets[k].0, 0.0);
+                black_box(&ring_c[k]);
+            })
+        });
+        let mut ring_g = vec![([0.0; 1], [[Vec3::zeros(); $n]; 1]); SETS];
+        $group.bench_function(concat!($label, "/val+grad"), |b| {
+            b.iter(|| {
+                k = (k + 1) % SETS;
+                ring_g[k] = cs[k].value_gradient(&sets[k].0, 0.0);
+                black_box(&ring_g[k]);
+            })
+        });
+        let mut ring_h = vec![cs[0].value_gradient_hessian(&sets[0].0, 0.0); SETS];
+        $group.bench_function(concat!($label, "/val+grad+hess"), |b| {
+            b.iter(|| {
+                k = (k + 1) % SETS;
+                ring_h[k] = cs[k].value_gradient_hessian(&sets[k].0, 0.0);
+                black_box(&ring_h[k]);
+            })
+        });
+        let mut ring_e = vec![cs[0].eval(&sets[0].0, &v, 0.0); SETS];
+        $group.bench_function(concat!($label, "/eval"), |b| {
+            b.iter(|| {
+                k = (k + 1) % SETS;
+                ring_e[k] = cs[k].eval(&sets[k].0, &v, 0.0);
+                black_box(&ring_e[k]);
+            })
+        });
+        let mut ring_s = vec![cs[0].eval_second(&sets[0].0, &v, 0.0); SETS];
+        $group.bench_function(concat!($label, "/eval_second"), |b| {
+            b.iter(|| {
+                k = (k + 1) % SETS;
+                ring_s[k] = cs[k].eval_second(&sets[k].0, &v, 0.0);
+                black_box(&ring_s[k]);
+            })
+        });
+    }};
+}
+
+fn derivatives(c: &mut Criterion) {
+    let mut group = c.benchmark_group("derivatives");
+    bench_function_of!(group, "dist", Dist, 2, r);
+    bench_function_of!(group, "area", Area, 3, a0);
+    bench_function_of!(group, "dihedral", Dihedral, 4, theta0);
+    group.finish();
+}
+
+criterion_group!(benches, derivatives);
+criterion_main!(benches);
