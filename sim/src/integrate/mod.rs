@@ -13,18 +13,28 @@
 //! | [`Rk4`] | 4 | 4 | reaches `|hω| ≤ 2√2` on the imaginary axis |
 //! | [`SymplecticEuler`] | 1 | 1 | symplectic; oscillation stable for `hω < 2` |
 //! | [`VelocityVerlet`] | 2 | 1 (2 with velocity-dependent forces) | symplectic; `hω < 2` |
+//! | [`Dopri5`] | 5 (4), dense 4 | 6 per attempt (FSAL), adaptive | explicit; reaches `|hλ| ≈ 3.3`; the controller keeps `h` inside |
+//! | [`Dop853`] | 8 (5, 3), dense 7 | 12 per accepted step (+3 for dense output), adaptive | explicit; reaches `|hλ| ≈ 6`; the controller keeps `h` inside |
 //!
 //! Each method's file states its update formula.
 //!
 //! A step that would make the state non-finite is refused with
 //! [`SimError::NonFiniteStep`] and the system keeps its previous state.
 
+mod adaptive;
+mod dop853;
+mod dopri5;
 mod euler;
 mod midpoint;
+#[cfg(test)]
+mod order_conditions;
 mod rk4;
 mod symplectic_euler;
 mod verlet;
 
+pub use adaptive::{AdaptiveRk, DenseStep, EmbeddedPair, StepControl, StepStats, Tolerances};
+pub use dop853::{Dop853, Dop853Pair};
+pub use dopri5::{Dopri5, Dopri5Pair};
 pub use euler::Euler;
 pub use midpoint::Midpoint;
 pub use rk4::Rk4;
@@ -59,7 +69,15 @@ pub trait Integrator: Send {
 }
 
 /// The names [`by_name`] accepts.
-pub const NAMES: &[&str] = &["euler", "midpoint", "rk4", "symplectic-euler", "verlet"];
+pub const NAMES: &[&str] = &[
+    "euler",
+    "midpoint",
+    "rk4",
+    "symplectic-euler",
+    "verlet",
+    "dopri5",
+    "dop853",
+];
 
 /// An integrator from its name (see [`NAMES`]), with default settings.
 pub fn by_name(name: &str) -> Option<Box<dyn Integrator>> {
@@ -69,6 +87,8 @@ pub fn by_name(name: &str) -> Option<Box<dyn Integrator>> {
         "rk4" => Box::new(Rk4::new()),
         "symplectic-euler" => Box::new(SymplecticEuler::new()),
         "verlet" => Box::new(VelocityVerlet::new()),
+        "dopri5" => Box::new(Dopri5::new()),
+        "dop853" => Box::new(Dop853::new()),
         _ => return None,
     })
 }
