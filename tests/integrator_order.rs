@@ -322,6 +322,19 @@ fn dop853_matches_or_beats_scipy_at_equal_error() {
         // f(t₀) and 1–3 probes of the initial step.
         let steps = 12 * stats.accepted + 11 * stats.rejected;
         assert!(evals >= steps + 2 && evals <= steps + 4 + 3 * stats.accepted);
+        // For the record: Hairer's HINIT exactly (one Euler probe).
+        let literal = StepControl {
+            initial_probes: 1,
+            ..dop.control()
+        };
+        let mut hairer = Dop853::with_tolerances(rtol, rtol * 1e-3)
+            .and_then(|d| d.with_control(literal))
+            .expect("valid settings");
+        let (err1, evals1, stats1) = sampled_run(&mut hairer);
+        println!(
+            "  with one HINIT probe: max error {err1:.3e}, {evals1} evaluations, {} accepted",
+            stats1.accepted
+        );
     }
 }
 

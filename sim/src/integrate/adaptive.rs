@@ -879,7 +879,7 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
         // From here on `y` runs ahead of the committed state.
         self.synced = None;
         let tiny = 4.0 * f64::EPSILON * self.t.abs().max(t_stop.abs());
-        if t_stop - self.t <= tiny {
+        if t_stop.is_finite() && t_stop - self.t <= tiny {
             // Nothing left to integrate: a constant "step" of zero length.
             self.t = t_stop;
             if wants_dense(t_stop, t_stop) {
@@ -1143,6 +1143,10 @@ mod tests {
             assert!((end[0] - sys.positions()[0].x).abs() < 1e-14);
             prev = t1;
         }
+        // No limit: the step is the controller's own.
+        let step = dopri.try_step(&mut sys, f64::INFINITY).unwrap();
+        assert!(step.t1() > step.t0());
+        prev = step.t1();
         // A step is clipped to t_max.
         let step = dopri.try_step(&mut sys, prev + 1e-6).unwrap();
         assert_eq!(step.t1(), prev + 1e-6);

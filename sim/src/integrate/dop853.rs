@@ -22,10 +22,12 @@
 //!   for ([`solve`](super::AdaptiveRk::solve),
 //!   [`try_step`](super::AdaptiveRk::try_step)); plain
 //!   [`Integrator::step`](super::Integrator::step) never pays them.
-//! - **Stability**: explicit; the stability region reaches about
-//!   `|hλ| ≈ 6` on the negative real axis and `≈ 4.7` along the imaginary
-//!   axis (HNW Fig. IV.2.2). For tight tolerances on smooth problems it is
-//!   the most efficient explicit method here.
+//! - **Stability**: explicit. The region `|R(z)| ≤ 1` reaches
+//!   `hλ ≈ −6.39` on the negative real axis and contains the imaginary axis
+//!   up to `|hω| ≈ 5.96` (slightly dissipative there: `|R(4i)| ≈ 0.977`);
+//!   values computed from the tableau, compare HNW Fig. IV.2.2. For tight
+//!   tolerances on smooth problems it is the most efficient explicit method
+//!   here.
 //! - **Dense output**: order 7 (HNW §II.6, `CONTD8`): the nested form of
 //!   the module `adaptive` with eight coefficients, the last four
 //!   `cₘ = h Σⱼ dₘⱼ kⱼ` over all 16 stages.

@@ -23,10 +23,13 @@
 //!   `O(h⁵)`, so the controller exponent is `1/5`.
 //! - **Cost**: 7 stages, FSAL (the last stage is `f(t + h, y₁)`, the next
 //!   step's first): 6 new evaluations per step, accepted or rejected.
-//! - **Stability**: explicit; the stability region reaches about
-//!   `|hλ| ≈ 3.3` on the negative real axis and `≈ 3.4` on the imaginary
-//!   axis (HNW Fig. IV.2.1). Stiff problems make it take tiny steps, not blow
-//!   up: the controller keeps `hλ` inside the region.
+//! - **Stability**: explicit. With `R(z) = 1 + z bᵀ(I − zA)⁻¹𝟙`, the
+//!   region `|R| ≤ 1` reaches `hλ ≈ −3.31` on the negative real axis; on
+//!   the imaginary axis `|R(iy)| ≤ 1` only for `|y| ≲ 1`, and beyond it
+//!   grows slowly (`|R(1.5i)| − 1 ≈ 3·10⁻³`), so undamped oscillations are
+//!   kept in check by the error control, not by the region (values computed
+//!   from the tableau; compare HNW Fig. IV.2.1). Stiff problems make it take
+//!   tiny steps, not blow up: the controller keeps `hλ` inside the region.
 //! - **Dense output**: order 4, Shampine's continuous extension
 //!   (L. F. Shampine, *Some practical Runge–Kutta formulas*, Math. Comp. 46
 //!   (1986) 135–150; HNW §II.6, eq. 6.12 and `CONTD5`), free of extra

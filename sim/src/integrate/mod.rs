@@ -13,8 +13,10 @@
 //! | [`Rk4`] | 4 | 4 | reaches `|hω| ≤ 2√2` on the imaginary axis |
 //! | [`SymplecticEuler`] | 1 | 1 | symplectic; oscillation stable for `hω < 2` |
 //! | [`VelocityVerlet`] | 2 | 1 (2 with velocity-dependent forces) | symplectic; `hω < 2` |
-//! | [`Dopri5`] | 5 (4), dense 4 | 6 per attempt (FSAL), adaptive | explicit; reaches `|hλ| ≈ 3.3`; the controller keeps `h` inside |
-//! | [`Dop853`] | 8 (5, 3), dense 7 | 12 per accepted step (+3 for dense output), adaptive | explicit; reaches `|hλ| ≈ 6`; the controller keeps `h` inside |
+//! | [`Dopri5`] | 5 (4), dense 4 | 6 per attempt (FSAL), adaptive | real axis to `hλ ≈ −3.3`, imaginary axis only to `|hω| ≈ 1`; error control keeps `h` inside |
+//! | [`Dop853`] | 8 (5, 3), dense 7 | 12 per accepted step (+3 for dense output), adaptive | real axis to `hλ ≈ −6.4`, imaginary axis to `|hω| ≈ 6` |
+//! | [`BackwardEuler`] | 1 | 1 + a sparse solve (+1 of each per Newton iteration) | implicit, L-stable: every oscillation decays, the stiffest fastest |
+//! | [`ImplicitMidpoint`] | 2 | 1 + a sparse solve (+1 of each per Newton iteration) | implicit, A-stable and symplectic: `|R(iω h)| = 1`, oscillations neither grow nor decay |
 //!
 //! Each method's file states its update formula.
 //!
@@ -22,9 +24,12 @@
 //! [`SimError::NonFiniteStep`] and the system keeps its previous state.
 
 mod adaptive;
+mod backward_euler;
 mod dop853;
 mod dopri5;
 mod euler;
+mod guard;
+mod implicit_midpoint;
 mod midpoint;
 #[cfg(test)]
 mod order_conditions;
@@ -33,9 +38,12 @@ mod symplectic_euler;
 mod verlet;
 
 pub use adaptive::{AdaptiveRk, DenseStep, EmbeddedPair, StepControl, StepStats, Tolerances};
+pub use backward_euler::{BackwardEuler, ImplicitSettings, ImplicitStats, NewtonSettings};
 pub use dop853::{Dop853, Dop853Pair};
 pub use dopri5::{Dopri5, Dopri5Pair};
 pub use euler::Euler;
+pub use guard::{BlowUpCause, Guarded};
+pub use implicit_midpoint::ImplicitMidpoint;
 pub use midpoint::Midpoint;
 pub use rk4::Rk4;
 pub use symplectic_euler::SymplecticEuler;
@@ -77,6 +85,8 @@ pub const NAMES: &[&str] = &[
     "verlet",
     "dopri5",
     "dop853",
+    "backward-euler",
+    "implicit-midpoint",
 ];
 
 /// An integrator from its name (see [`NAMES`]), with default settings.
@@ -89,6 +99,8 @@ pub fn by_name(name: &str) -> Option<Box<dyn Integrator>> {
         "verlet" => Box::new(VelocityVerlet::new()),
         "dopri5" => Box::new(Dopri5::new()),
         "dop853" => Box::new(Dop853::new()),
+        "backward-euler" => Box::new(BackwardEuler::new()),
+        "implicit-midpoint" => Box::new(ImplicitMidpoint::new()),
         _ => return None,
     })
 }
