@@ -1168,7 +1168,7 @@ mod tests {
     fn buffers_are_not_reallocated_per_step() {
         let mut sys = Oscillator::damped().system();
         let mut dop = Dop853::new();
-        let mut run = |dop: &mut Dop853, sys: &mut ParticleSystem| {
+        let run = |dop: &mut Dop853, sys: &mut ParticleSystem| {
             dop.solve(sys, sys.time() + 1.0, |_| ControlFlow::Continue(()))
                 .unwrap();
             let mut p: Vec<usize> = dop.k.iter().map(|k| k.as_ptr() as usize).collect();
