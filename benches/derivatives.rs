@@ -9,6 +9,9 @@
 //! Targets (best of CasADi and SymPy, gcc -O3 -march=native, this machine):
 //! distance 2.8 / 5.5 / 18 ns, area 3.9 / 9.6 / 59 ns, dihedral 28 / 43 / 254 ns.
 
+// The behaviour functions are benchmarked through their generated structs.
+#![allow(dead_code)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use phasespace::prelude::*;
 use std::hint::black_box;

@@ -5,6 +5,9 @@
 //!   `f_a = −ks (x_a − x_b) − kd (v_a − v_b)`, `f_b = −f_a`.
 //! * A time-dependent `C` (a pin to a moving point) has `Ċ = J v + ∂C/∂t`.
 
+// The generated constants are what is tested; component loops index J, Ċ and v alike.
+#![allow(clippy::assertions_on_constants, clippy::needless_range_loop)]
+
 use phasespace::prelude::*;
 use phasespace::sim::constraint::{Coincidence, MovingPin};
 
