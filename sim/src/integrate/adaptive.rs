@@ -31,6 +31,12 @@
 //! an explicit Euler step estimates the second derivative, and
 //! `h₀ = min(100 h_euler, (0.01 / max(‖f₀‖, ‖f′‖))^(1/p))`; the norms are the
 //! RMS norm above (with `skᵢ = atol + rtol |y₀ᵢ|`), as in the step control.
+//! When the `100 h_euler` cap is what binds (typically a system starting at
+//! rest with a small `atol`: `h_euler = 0.01 ‖y₀‖/‖f₀‖` is then tiny), the
+//! Euler probe is repeated from the capped step, up to
+//! [`StepControl::initial_probes`] probes of one evaluation each (default 3;
+//! 1 is `HINIT` exactly). On the oscillator scene this saves four tiny
+//! start-up steps (≈ 45 evaluations) for two probes.
 //!
 //! A step below `max(min_step, 10 u |t|)` (`u` the unit roundoff) that still
 //! fails the tolerance stops the integration with
