@@ -19,8 +19,9 @@
 //! `1e-6 (1 + |derivative|)`, with margin for the worst conditioned states
 //! and still far below the O(1) error of a wrong rule.
 
-// The behaviour functions themselves are only used through their structs.
-#![allow(dead_code)]
+// The behaviour functions themselves are only used through their structs;
+// index loops run over J, H and the FD stencils together.
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use phasespace::prelude::*;
 use phasespace::sim::constraint::{
