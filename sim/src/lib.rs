@@ -22,6 +22,7 @@ pub(crate) mod error;
 pub mod force;
 pub mod integrate;
 mod layout;
+pub mod parallel;
 pub mod scenes;
 mod system;
 
@@ -35,6 +36,7 @@ pub use force::{
     ParticleDrag,
 };
 pub use integrate::Integrator;
+pub use parallel::Threads;
 pub use nalgebra::Matrix3;
 pub use system::ParticleSystem;
 

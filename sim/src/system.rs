@@ -26,7 +26,13 @@ use crate::energy::Energy;
 use crate::error::{self, SimError};
 use crate::force::{Force, ForceContext, ForceHandle, ForceSet, JacobianSink, Stiffness};
 use crate::layout::{all_finite, flat};
+use crate::parallel::{self, Executor, Par, Threads};
 use crate::Vec3;
+
+/// Systems with fewer particles evaluate their forces on the calling
+/// thread whatever the [`Threads`] setting: the work would not pay for
+/// waking other threads (the result is the same either way).
+pub const PARALLEL_MIN_PARTICLES: usize = 2048;
 
 /// A system of particles, its force objects and controllers.
 #[derive(Clone, Debug, Default)]
@@ -49,6 +55,10 @@ pub struct ParticleSystem {
     /// Plane colliders (collide/). `None` for a scene without planes, so
     /// that it runs no contact code: one branch per force evaluation.
     pub(crate) colliders: Option<Box<crate::collide::ColliderSet>>,
+    /// The threads force evaluations may use (parallel.rs), and the pool of
+    /// [`Threads::Count`].
+    threads: Threads,
+    executor: Executor,
 }
 
 impl ParticleSystem {
@@ -294,6 +304,37 @@ impl ParticleSystem {
 
     // ----- evaluation -----------------------------------------------------
 
+    /// Choose the threads force evaluations use (default
+    /// [`Threads::Current`]: the caller's rayon pool, all cores unless the
+    /// caller installed a smaller pool). The forces, and so every state,
+    /// are bit-identical whatever the setting (see [`crate::parallel`]);
+    /// systems below [`PARALLEL_MIN_PARTICLES`] particles always evaluate
+    /// on the calling thread. `Threads::Count(0)` is refused.
+    pub fn set_threads(&mut self, threads: Threads) -> Result<(), SimError> {
+        threads.validate("particle system")?;
+        self.threads = threads;
+        Ok(())
+    }
+
+    /// The thread setting of force evaluations.
+    pub fn threads(&self) -> Threads {
+        self.threads
+    }
+
+    /// Run `job(par)` under the system's thread setting, with
+    /// [`parallel::current`] returning `par` inside it, so that force
+    /// groups and integrator passes may split their work.
+    pub(crate) fn run_parallel<R: Send>(
+        threads: Threads,
+        executor: &mut Executor,
+        len: usize,
+        job: impl FnOnce(Par) -> R + Send,
+    ) -> R {
+        executor.run(threads, len, PARALLEL_MIN_PARTICLES, |par| {
+            parallel::scoped(par, || job(par))
+        })
+    }
+
     /// Number of force evaluations since creation (or the last
     /// [`reset_evaluations`](Self::reset_evaluations)): the "work" of
     /// work-precision reports.
@@ -322,15 +363,16 @@ impl ParticleSystem {
     pub fn compute_forces(&mut self) -> Result<(), SimError> {
         self.apply_controls_committed();
         self.evaluations += 1;
-        self.f.fill(Vec3::zeros());
         let ctx = ForceContext {
             x: &self.x,
             v: &self.v,
             mass: &self.mass,
             t: self.t,
         };
-        self.forces.apply(&ctx, &mut self.f);
-        check_forces(&self.forces, &ctx, &mut self.f, &self.controlled)?;
+        let (forces, f, controlled) = (&mut self.forces, &mut self.f, &self.controlled);
+        Self::run_parallel(self.threads, &mut self.executor, ctx.x.len(), |par| {
+            evaluate(par, forces, &ctx, f, controlled)
+        })?;
         // Resting-contact and friction forces of plane colliders, after all
         // other forces (collide/contact.rs); skipped without planes.
         if let Some(c) = &self.colliders {
@@ -349,15 +391,16 @@ impl ParticleSystem {
             self.sv[*i] = k.v;
         }
         self.evaluations += 1;
-        f.fill(Vec3::zeros());
         let ctx = ForceContext {
             x: &self.sx,
             v: &self.sv,
             mass: &self.mass,
             t,
         };
-        self.forces.apply(&ctx, f);
-        check_forces(&self.forces, &ctx, f, &self.controlled)?;
+        let (forces, controlled) = (&mut self.forces, &self.controlled);
+        Self::run_parallel(self.threads, &mut self.executor, ctx.x.len(), |par| {
+            evaluate(par, forces, &ctx, f, controlled)
+        })?;
         // Resting-contact and friction forces, as in `compute_forces`.
         if let Some(c) = &self.colliders {
             c.add_contact_forces(&self.sx, &self.sv, &self.inv_mass, f);
@@ -574,6 +617,18 @@ fn write_derivative(dst: &mut [f64], v: &[Vec3], f: &[Vec3], inv_mass: &[f64]) {
         chunk[4] = fi.y * w;
         chunk[5] = fi.z * w;
     }
+}
+
+/// Zero the accumulators, add every force group, check the result.
+fn evaluate(
+    par: Par,
+    forces: &mut ForceSet,
+    ctx: &ForceContext,
+    f: &mut [Vec3],
+    controlled: &[bool],
+) -> Result<(), SimError> {
+    forces.apply(par, ctx, f);
+    check_forces(forces, ctx, f, controlled)
 }
 
 /// Check the accumulated forces are finite on every free particle; forces on

@@ -6,8 +6,13 @@
 //! (scene files, the viewer) run at the speed of statically typed code.
 
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
+use crate::parallel::{self, Par};
 use crate::Vec3;
 use std::any::Any;
+
+/// Particles per block of the per-particle passes (zeroing), when split
+/// over threads.
+const BLOCK: usize = 2048;
 use std::marker::PhantomData;
 
 /// Identifies one force inside a [`ForceSet`], typed by the force's type.
@@ -261,11 +266,20 @@ impl ForceSet {
         self.groups.iter().map(|g| (g.kind(), g.len())).collect()
     }
 
-    /// Add every force into `f` (which the caller has zeroed).
-    pub fn apply(&mut self, ctx: &ForceContext, f: &mut [Vec3]) {
-        for g in &mut self.groups {
-            g.apply(ctx, f);
-        }
+    /// Set `f` to the sum of every force: zero it, then let each group add
+    /// its forces, in the order the groups were created. With `par`
+    /// parallel the groups may split their work over the current rayon
+    /// pool ([`parallel::current`] returns `par` inside); the result is the
+    /// same bits either way.
+    pub fn apply(&mut self, par: Par, ctx: &ForceContext, f: &mut [Vec3]) {
+        parallel::scoped(par, || {
+            parallel::for_chunks(par.at_least(f.len(), 2 * BLOCK), [f], BLOCK, &|_, [f]| {
+                f.fill(Vec3::zeros())
+            });
+            for g in &mut self.groups {
+                g.apply(ctx, f);
+            }
+        })
     }
 
     /// Potential energy by account.

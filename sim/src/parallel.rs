@@ -1,0 +1,533 @@
+//! Deterministic parallel evaluation: the thread setting, and the building
+//! blocks whose results do not depend on the number of threads.
+//!
+//! Floating-point addition is not associative, so a parallel sum is
+//! reproducible only if the *order* in which every accumulator receives its
+//! terms is fixed by the data and never by the schedule. Every helper here
+//! keeps that rule:
+//!
+//! * [`for_chunks`] — maps over fixed blocks of particles: each output
+//!   element is written by one task, whatever the number of threads;
+//! * [`all_chunks`] — boolean reductions (finiteness checks), which are
+//!   exact, so their order is free;
+//! * [`SlabSchedule`] — scatter-adds of n-ary forces (springs, energy forces,
+//!   pairs) into per-particle accumulators, by a *colouring*: the particle
+//!   index range is cut into slabs of width `w` at least the index span of
+//!   every scheduled item, each item goes to the slab of its lowest
+//!   particle, so it writes only inside its slab and the next one. The even
+//!   slabs' windows `[2k w, (2k + 2) w)` are then disjoint, and so are the
+//!   odd ones' `[(2k + 1) w, (2k + 3) w)`: all even slabs run at once, then
+//!   (after a barrier) all odd slabs, then, on one thread, the few items
+//!   wider than `w`. A particle therefore receives its terms in the order
+//!   *even slab's items in their order, odd slab's items in their order,
+//!   wide items in their order* — a property of the partition alone, which
+//!   depends on the items and never on the threads.
+//!
+//! The partition never depends on the thread count either, so one thread
+//! runs exactly the same arithmetic as many: results are bit-identical
+//! (`tests/parallel_determinism.rs` steps scenes with 1 and 2 threads and
+//! compares the bytes). Without the cargo feature `parallel` (on by
+//! default) every helper runs on the calling thread, with the same results.
+//!
+//! # How the thread setting reaches a force
+//!
+//! [`ParticleSystem::set_threads`](crate::ParticleSystem::set_threads) takes
+//! a [`Threads`] setting. Each force evaluation runs under it: the system's
+//! [`Executor`] enters the thread pool (the caller's current rayon pool, or
+//! a pool of its own for [`Threads::Count`]) and marks the evaluation as
+//! parallel ([`scoped`]); a force group reads the mark with [`current`] and
+//! passes the resulting [`Par`] token to the helpers. A force called outside
+//! a system (a unit test calling `apply_all`) runs sequentially.
+//!
+//! For the lowest overhead with many threads, run the whole step loop inside
+//! the pool (`pool.install(|| integrator.run(...))` with
+//! [`Threads::Current`]): each evaluation is then a few fork–join regions of
+//! already running workers, with no thread wake-up from outside.
+
+use std::cell::Cell;
+use std::ops::Range;
+
+use crate::SimError;
+
+/// The threads a force evaluation may use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Threads {
+    /// Run on the calling thread only.
+    Single,
+    /// Run on the rayon thread pool the call is made from: the global pool
+    /// (one thread per core, or `RAYON_NUM_THREADS`), or the pool of an
+    /// enclosing `ThreadPool::install`. The default.
+    #[default]
+    Current,
+    /// Run on a pool of exactly this many threads, built on first use and
+    /// kept (shared by clones of the system).
+    Count(usize),
+}
+
+impl Threads {
+    /// Check the setting: `Count(0)` is refused.
+    pub fn validate(&self, owner: &'static str) -> Result<(), SimError> {
+        match self {
+            Threads::Count(0) => Err(SimError::InvalidParameter {
+                owner,
+                parameter: "threads",
+                expected: "at least 1",
+                value: 0.0,
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Whether a call may split its work over the current rayon pool. The
+/// result of every helper is the same either way; only the speed differs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Par(bool);
+
+impl Par {
+    /// Run on the calling thread.
+    pub const SEQUENTIAL: Par = Par(false);
+
+    /// Split over the current pool when `parallel` (and the crate was
+    /// built with the feature `parallel`).
+    pub fn new(parallel: bool) -> Self {
+        Par(parallel && cfg!(feature = "parallel"))
+    }
+
+    /// Whether the work may be split.
+    pub fn is_parallel(self) -> bool {
+        self.0
+    }
+
+    /// This token, made sequential when the work (`len` units, for example
+    /// particles) is smaller than `min`: too little to pay for waking other
+    /// threads. The result is the same either way.
+    pub fn at_least(self, len: usize, min: usize) -> Self {
+        Par(self.0 && len >= min)
+    }
+}
+
+thread_local! {
+    static CURRENT: Cell<bool> = const { Cell::new(false) };
+}
+
+/// The parallelism of the force evaluation running on this thread: set by
+/// [`scoped`] (the system's evaluation), sequential elsewhere.
+pub fn current() -> Par {
+    Par(CURRENT.with(Cell::get))
+}
+
+/// Run `job` with [`current`] returning `par` on this thread (restored
+/// afterwards, also on unwinding).
+pub fn scoped<R>(par: Par, job: impl FnOnce() -> R) -> R {
+    struct Restore(bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            CURRENT.with(|c| c.set(self.0));
+        }
+    }
+    let _restore = Restore(CURRENT.with(|c| c.replace(par.0)));
+    job()
+}
+
+/// Runs jobs under a [`Threads`] setting; owns the pool of
+/// [`Threads::Count`]. Clones share the pool.
+#[derive(Clone, Default)]
+pub struct Executor {
+    #[cfg(feature = "parallel")]
+    pool: Option<(usize, std::sync::Arc<rayon::ThreadPool>)>,
+}
+
+impl std::fmt::Debug for Executor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Executor")
+    }
+}
+
+impl Executor {
+    /// Run `job(par)` under `threads`, with `par` parallel when the setting
+    /// allows more than one thread and the work (`len` units) is at least
+    /// `min`. The job must compute the same result either way.
+    pub fn run<R: Send>(
+        &mut self,
+        threads: Threads,
+        len: usize,
+        min: usize,
+        job: impl FnOnce(Par) -> R + Send,
+    ) -> R {
+        let wanted = len >= min;
+        #[cfg(feature = "parallel")]
+        {
+            match threads {
+                Threads::Single => job(Par::SEQUENTIAL),
+                Threads::Current => job(Par::new(wanted && rayon::current_num_threads() > 1)),
+                Threads::Count(n) if n <= 1 || !wanted => job(Par::SEQUENTIAL),
+                Threads::Count(n) => {
+                    if self.pool.as_ref().map(|(k, _)| *k) != Some(n) {
+                        self.pool = rayon::ThreadPoolBuilder::new()
+                            .num_threads(n)
+                            .build()
+                            .ok()
+                            .map(|p| (n, std::sync::Arc::new(p)));
+                    }
+                    match &self.pool {
+                        // Already inside this pool: no need to re-enter.
+                        Some((_, pool)) if pool.current_thread_index().is_some() => {
+                            job(Par::new(true))
+                        }
+                        Some((_, pool)) => pool.install(|| job(Par::new(true))),
+                        // The operating system refused the threads: the
+                        // calling thread computes the same result.
+                        None => job(Par::SEQUENTIAL),
+                    }
+                }
+            }
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            let _ = (threads, wanted);
+            job(Par::SEQUENTIAL)
+        }
+    }
+}
+
+/// Run `a` and `b`, at once when `par` is parallel.
+pub fn join<A, B, RA, RB>(par: Par, a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    B: FnOnce() -> RB + Send,
+    RA: Send,
+    RB: Send,
+{
+    #[cfg(feature = "parallel")]
+    if par.is_parallel() {
+        return rayon::join(a, b);
+    }
+    let _ = par;
+    (a(), b())
+}
+
+/// Split each of `K` arrays at `mid` (an index into all of them).
+fn split<T, const K: usize>(parts: [&mut [T]; K], mid: usize) -> ([&mut [T]; K], [&mut [T]; K]) {
+    let mut right: [&mut [T]; K] = [(); K].map(|_| <&mut [T]>::default());
+    let left = {
+        let mut k = 0;
+        parts.map(|p| {
+            let (l, r) = p.split_at_mut(mid);
+            right[k] = r;
+            k += 1;
+            l
+        })
+    };
+    (left, right)
+}
+
+/// Apply `body(base, parts)` to consecutive blocks of `chunk` elements of
+/// `K` arrays of equal length (the last block may be shorter): `parts[k]`
+/// is `out[k][base..base + len]`. Blocks run in parallel when `par` is; a
+/// body that writes only its own block computes the same result either way.
+pub fn for_chunks<T: Send, const K: usize>(
+    par: Par,
+    out: [&mut [T]; K],
+    chunk: usize,
+    body: &(impl Fn(usize, [&mut [T]; K]) + Sync),
+) {
+    let len = out.iter().map(|o| o.len()).min().unwrap_or(0);
+    let chunk = chunk.max(1);
+    let blocks = len.div_ceil(chunk);
+    fn rec<T: Send, const K: usize>(
+        par: Par,
+        blocks: Range<usize>,
+        chunk: usize,
+        parts: [&mut [T]; K],
+        body: &(impl Fn(usize, [&mut [T]; K]) + Sync),
+    ) {
+        if blocks.len() <= 1 || !par.is_parallel() {
+            let mut rest = parts;
+            for b in blocks {
+                let here = rest.iter().map(|p| p.len()).min().unwrap_or(0).min(chunk);
+                let (this, tail) = split(rest, here);
+                body(b * chunk, this);
+                rest = tail;
+            }
+            return;
+        }
+        let mid = blocks.start + blocks.len() / 2;
+        let (l, r) = split(parts, (mid - blocks.start) * chunk);
+        join(
+            par,
+            || rec(par, blocks.start..mid, chunk, l, body),
+            || rec(par, mid..blocks.end, chunk, r, body),
+        );
+    }
+    let (out, _) = split(out, len);
+    rec(par, 0..blocks, chunk, out, body);
+}
+
+/// Whether `pred(range)` holds for every block `range` of `chunk` indices
+/// of `0..len`, blocks in parallel when `par` is. Exact: the answer does
+/// not depend on the order of the blocks.
+pub fn all_chunks(par: Par, len: usize, chunk: usize, pred: &(impl Fn(Range<usize>) -> bool + Sync)) -> bool {
+    let chunk = chunk.max(1);
+    fn rec(par: Par, lo: usize, hi: usize, chunk: usize, len: usize, pred: &(impl Fn(Range<usize>) -> bool + Sync)) -> bool {
+        if hi - lo <= 1 || !par.is_parallel() {
+            return (lo..hi).all(|b| pred(b * chunk..((b + 1) * chunk).min(len)));
+        }
+        let mid = lo + (hi - lo) / 2;
+        let (a, b) = join(
+            par,
+            || rec(par, lo, mid, chunk, len, pred),
+            || rec(par, mid, hi, chunk, len, pred),
+        );
+        a && b
+    }
+    rec(par, 0, len.div_ceil(chunk), chunk, len, pred)
+}
+
+/// A fixed, thread-independent schedule of items that each add into the
+/// accumulators of a range of particles (see the module docs: slabs of
+/// width `w`, coloured even and odd).
+///
+/// Build it once per change of the items ([`SlabSchedule::new`], in a
+/// force group's `prepare`), run it every evaluation ([`SlabSchedule::run`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SlabSchedule {
+    /// Number of particles (the accumulators' length).
+    len: usize,
+    /// Slab width `w`.
+    width: usize,
+    /// Item indices grouped by slab, each slab's in increasing order.
+    order: Vec<u32>,
+    /// Slab `k`'s items are `order[starts[k]..starts[k + 1]]`.
+    starts: Vec<usize>,
+    /// Items wider than `w`, in increasing order: run last, sequentially.
+    wide: Vec<u32>,
+}
+
+impl SlabSchedule {
+    /// Schedule items over `len` particles, item `i` writing only to the
+    /// particles `spans[i]` (a range `lo..hi` within `0..len`).
+    ///
+    /// The slab width is the widest span not above `len / 8` (so that
+    /// there are at least four slabs of each colour to share), and at least
+    /// `min_width`; wider items are run last on one thread. The choice
+    /// depends on the items only.
+    pub fn new(len: usize, spans: &[Range<usize>], min_width: usize) -> Self {
+        let cap = (len / 8).max(1);
+        let width = spans
+            .iter()
+            .map(|s| s.len())
+            .filter(|&w| w <= cap)
+            .max()
+            .unwrap_or(0)
+            .max(min_width)
+            .max(1);
+        let slabs = len.div_ceil(width).max(1);
+        let mut counts = vec![0usize; slabs + 1];
+        let mut wide = Vec::new();
+        let slab_of = |s: &Range<usize>| s.start / width;
+        for (i, s) in spans.iter().enumerate() {
+            debug_assert!(s.end <= len, "item {i} writes past the accumulators");
+            if s.len() > width {
+                wide.push(i as u32);
+            } else {
+                counts[slab_of(s) + 1] += 1;
+            }
+        }
+        for k in 0..slabs {
+            counts[k + 1] += counts[k];
+        }
+        let starts = counts.clone();
+        let mut order = vec![0u32; starts[slabs]];
+        for (i, s) in spans.iter().enumerate() {
+            if s.len() <= width {
+                let k = slab_of(s);
+                order[counts[k]] = i as u32;
+                counts[k] += 1;
+            }
+        }
+        Self {
+            len,
+            width,
+            order,
+            starts,
+            wide,
+        }
+    }
+
+    /// The slab width `w` (particles).
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Number of particles the schedule was built for.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when the schedule was built for no particle.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Number of items run last, sequentially (wider than `w`).
+    pub fn wide_items(&self) -> usize {
+        self.wide.len()
+    }
+
+    /// Run every item: `body(items, base, parts)` gets a list of item
+    /// indices and the window of the `K` accumulator arrays they may write,
+    /// `parts[k] = out[k][base..base + parts[k].len()]` (index it with
+    /// `particle − base`). Even slabs, then odd slabs, in parallel when
+    /// `par` is; then the wide items with `base = 0`.
+    ///
+    /// Every array of `out` must hold at least [`len`](Self::len) elements
+    /// (elements past it are never handed out).
+    pub fn run<T: Send, const K: usize>(
+        &self,
+        par: Par,
+        out: [&mut [T]; K],
+        body: &(impl Fn(&[u32], usize, [&mut [T]; K]) + Sync),
+    ) {
+        assert!(
+            out.iter().all(|o| o.len() >= self.len),
+            "accumulators shorter than the schedule"
+        );
+        let (mut out, _) = split(out, self.len);
+        let slabs = self.starts.len() - 1;
+        let w = self.width;
+        for colour in 0..2 {
+            // Slabs colour, colour + 2, …; slab k's window is [k w, (k + 2) w).
+            let tiles = if colour == 0 { slabs.div_ceil(2) } else { slabs / 2 };
+            let reborrow: [&mut [T]; K] = out.each_mut().map(|o| &mut **o);
+            let skip = (colour * w).min(self.len);
+            let (_, windows) = split(reborrow, skip);
+            self.tiles(par, colour, 0..tiles, windows, body);
+        }
+        if !self.wide.is_empty() {
+            body(&self.wide, 0, out);
+        }
+    }
+
+    /// Run the tiles `range` (tile `j` is slab `2 j + colour`) on `parts`,
+    /// the accumulators from the first tile's base on.
+    fn tiles<T: Send, const K: usize>(
+        &self,
+        par: Par,
+        colour: usize,
+        range: Range<usize>,
+        parts: [&mut [T]; K],
+        body: &(impl Fn(&[u32], usize, [&mut [T]; K]) + Sync),
+    ) {
+        let w = self.width;
+        let slabs = self.starts.len() - 1;
+        if range.len() <= 1 || !par.is_parallel() {
+            let mut rest = parts;
+            for j in range {
+                let k = 2 * j + colour;
+                let here = rest.iter().map(|p| p.len()).min().unwrap_or(0).min(2 * w);
+                let (window, tail) = split(rest, here);
+                rest = tail;
+                if k < slabs {
+                    let items = &self.order[self.starts[k]..self.starts[k + 1]];
+                    if !items.is_empty() {
+                        body(items, k * w, window);
+                    }
+                }
+            }
+            return;
+        }
+        let mid = range.start + range.len() / 2;
+        let here = parts.iter().map(|p| p.len()).min().unwrap_or(0);
+        let (l, r) = split(parts, ((mid - range.start) * 2 * w).min(here));
+        join(
+            par,
+            || self.tiles(par, colour, range.start..mid, l, body),
+            || self.tiles(par, colour, mid..range.end, r, body),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Items over a line of particles; item i adds `i + 1` to the particles
+    /// of its span. The sums depend on the order of addition only through
+    /// rounding, so use values whose sums are exact and check them against
+    /// a plain loop.
+    fn spans(len: usize) -> Vec<Range<usize>> {
+        let mut seed = 0x2545_F491_4F6C_DD1Du64;
+        let mut rnd = move |m: usize| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % m as u64) as usize
+        };
+        (0..500)
+            .map(|i| {
+                let width = if i % 50 == 0 { len / 2 } else { 1 + rnd(20) };
+                let lo = rnd(len - width);
+                lo..lo + width
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_slab_schedule_runs_every_item_once_within_its_window() {
+        let len = 1000;
+        let spans = spans(len);
+        let sched = SlabSchedule::new(len, &spans, 8);
+        assert!(sched.width() >= 20 && sched.wide_items() > 0);
+        let mut expected = vec![0.0; len];
+        for (i, s) in spans.iter().enumerate() {
+            for p in s.clone() {
+                expected[p] += (i + 1) as f64;
+            }
+        }
+        for par in [Par::SEQUENTIAL, Par::new(true)] {
+            let mut got = vec![0.0; len];
+            let mut runs = vec![0u32; spans.len()];
+            let runs_cell = std::sync::Mutex::new(&mut runs);
+            // Indexing with `p − base` panics for a write outside the window.
+            sched.run(par, [&mut got[..]], &|items, base, [w]| {
+                for &i in items {
+                    runs_cell.lock().unwrap()[i as usize] += 1;
+                    for p in spans[i as usize].clone() {
+                        w[p - base] += (i + 1) as f64;
+                    }
+                }
+            });
+            assert_eq!(got, expected);
+            assert!(runs.iter().all(|&r| r == 1), "every item runs once");
+        }
+    }
+
+    #[test]
+    fn for_chunks_covers_every_element_once() {
+        let mut a = vec![0usize; 1003];
+        let mut b = vec![0usize; 1003];
+        for_chunks(Par::new(true), [&mut a[..], &mut b[..]], 64, &|base, [a, b]| {
+            for (k, (a, b)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
+                *a += base + k;
+                *b += 1;
+            }
+        });
+        assert!(a.iter().enumerate().all(|(i, &x)| x == i));
+        assert!(b.iter().all(|&x| x == 1));
+        let ok = all_chunks(Par::new(true), 1003, 64, &|r| r.end <= 1003 && !r.is_empty());
+        assert!(ok);
+        assert!(!all_chunks(Par::new(true), 1003, 64, &|r| !r.contains(&700)));
+    }
+
+    #[test]
+    fn the_scope_sets_and_restores_the_current_parallelism() {
+        assert_eq!(current(), Par::SEQUENTIAL);
+        scoped(Par::new(true), || {
+            assert_eq!(current(), Par::new(true));
+            scoped(Par::SEQUENTIAL, || assert_eq!(current(), Par::SEQUENTIAL));
+            assert_eq!(current(), Par::new(true));
+        });
+        assert_eq!(current(), Par::SEQUENTIAL);
+    }
+}
