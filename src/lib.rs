@@ -20,6 +20,18 @@
 
 pub use phasespace_macros::constraint;
 pub use phasespace_sim as sim;
+
+// Scene files, integrators by name, and (feature `cli`) the `phasespace`
+// command's runs, pictures and reports.
+pub mod scene;
+pub mod stepper;
+pub use stepper::integrator_names;
+#[cfg(feature = "cli")]
+pub mod plot;
+#[cfg(feature = "cli")]
+pub mod render;
+#[cfg(feature = "cli")]
+pub mod run;
 pub use phasespace_sim::*;
 
 /// What most programs need: `use phasespace::prelude::*;`.

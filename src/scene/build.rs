@@ -1,0 +1,397 @@
+//! Build a [`ParticleSystem`] from a [`Scene`], checking every value.
+//!
+//! Particles are added first, in file order, so that any element may refer
+//! to any particle. The other elements follow in file order, each mapped
+//! to exactly one runtime object:
+//!
+//! | element | runtime object |
+//! |---|---|
+//! | `Particle` | [`ParticleSystem::add_particle`] |
+//! | `Fixed` | [`Fixed`] controller |
+//! | `Motor` | [`CircleMotor`] controller |
+//! | `Spring` | [`DampedSpring`] (eq. 1) |
+//! | `Constraint` | [`EnergyForce`](phasespace_sim::EnergyForce) of a standard constraint (eq. 2) |
+//! | `Plane` | [`PlaneCollider`] |
+//! | `Gravity`, `Drag` | [`Gravity`], [`Drag`] |
+//!
+//! Nothing else is added: a scene without planes has no collider set, a
+//! scene without springs no spring group. Every check of the runtime (mass,
+//! finiteness, index ranges, plane normals, restitution, friction) applies;
+//! its error is placed on the field that holds the offending value.
+
+use super::constraints;
+use super::model::{Element, FrictionModel, Scene, V3};
+use phasespace_sim::collide::{Friction, PlaneCollider};
+use phasespace_sim::{
+    CircleMotor, DampedSpring, Drag, Fixed, Gravity, ParticleSystem, SimError, Vec3,
+};
+
+/// One step of the path to a value in the file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PathStep {
+    /// A named field (or map key).
+    Field(String),
+    /// An item of a list or tuple.
+    Item(usize),
+}
+
+/// An error of meaning in a scene, with the path of the offending value
+/// (`elements[3].b`); [`SceneError`](super::SceneError) adds the position.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BuildError {
+    /// Where the offending value is.
+    pub path: Vec<PathStep>,
+    /// What is wrong.
+    pub message: String,
+    /// What was expected.
+    pub expected: Option<String>,
+}
+
+impl BuildError {
+    fn new(path: Vec<PathStep>, message: impl Into<String>, expected: impl Into<String>) -> Self {
+        Self {
+            path,
+            message: message.into(),
+            expected: Some(expected.into()),
+        }
+    }
+
+    /// The path as text, `elements[3].b`.
+    pub fn path_string(&self) -> String {
+        let mut s = String::new();
+        for step in &self.path {
+            match step {
+                PathStep::Field(f) if s.is_empty() => s.push_str(f),
+                PathStep::Field(f) => {
+                    s.push('.');
+                    s.push_str(f);
+                }
+                PathStep::Item(i) => s.push_str(&format!("[{i}]")),
+            }
+        }
+        s
+    }
+}
+
+impl std::fmt::Display for BuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path_string(), self.message)?;
+        if let Some(e) = &self.expected {
+            write!(f, " (expected {e})")?;
+        }
+        Ok(())
+    }
+}
+
+fn field(name: &str) -> PathStep {
+    PathStep::Field(name.to_string())
+}
+
+fn v3(v: &V3) -> Vec3 {
+    Vec3::new(v[0], v[1], v[2])
+}
+
+/// Turn a runtime error about element `k` into a located error: find the
+/// field of the element that holds the offending value.
+fn locate(k: usize, element: &Element, err: &SimError) -> BuildError {
+    let mut path = vec![field("elements"), PathStep::Item(k)];
+    let (message, expected): (String, String) = match err {
+        SimError::InvalidMass { mass, .. } => {
+            path.push(field("mass"));
+            (
+                format!("invalid mass {mass}"),
+                "a positive, finite mass (kg)".into(),
+            )
+        }
+        SimError::NonFiniteState {
+            quantity, value, ..
+        } => {
+            path.push(field(if *quantity == "position" { "x" } else { "v" }));
+            if let Some(i) = value.iter().position(|c| !c.is_finite()) {
+                path.push(PathStep::Item(i));
+            }
+            (
+                format!("{quantity} {value:?} is not finite"),
+                "finite numbers".into(),
+            )
+        }
+        SimError::InvalidParameter {
+            owner,
+            parameter,
+            expected,
+            value,
+        } => {
+            let name = match *parameter {
+                "rest length" => "rest",
+                "position" => "at",
+                "axes e1, e2" => "normal",
+                p => p,
+            };
+            match element {
+                Element::Plane { .. } if matches!(name, "k_f" | "mu_s" | "mu_k") => {
+                    path.push(field("friction"));
+                    path.push(field(name));
+                }
+                Element::Constraint { params, .. } => {
+                    if params.contains_key(name) {
+                        path.push(field("params"));
+                        path.push(field(name));
+                    } else if name == "ks" || name == "kd" {
+                        path.push(field(name));
+                    }
+                }
+                _ => path.push(field(name)),
+            }
+            (
+                format!("{owner}: {parameter} = {value} is out of range"),
+                (*expected).to_string(),
+            )
+        }
+        SimError::InvalidPlaneNormal { normal } => {
+            path.push(field("normal"));
+            (
+                format!("plane normal {normal:?} defines no plane"),
+                "a finite, non-zero normal".into(),
+            )
+        }
+        other => (other.to_string(), "a valid value".into()),
+    };
+    BuildError::new(path, message, expected)
+}
+
+fn check_index(k: usize, sub: &[PathStep], index: usize, count: usize) -> Result<(), BuildError> {
+    if index < count {
+        return Ok(());
+    }
+    let mut path = vec![field("elements"), PathStep::Item(k)];
+    path.extend_from_slice(sub);
+    Err(BuildError::new(
+        path,
+        format!("particle index {index} is out of range"),
+        format!(
+            "an index below {count} (the scene has {count} particles, numbered in file order from 0)"
+        ),
+    ))
+}
+
+/// Check the scene's settings (duration, integrator) that need no system.
+fn check_settings(scene: &Scene) -> Result<(), BuildError> {
+    if !(scene.duration.is_finite() && scene.duration > 0.0) {
+        return Err(BuildError::new(
+            vec![field("duration")],
+            format!("invalid duration {}", scene.duration),
+            "a positive, finite time (s)",
+        ));
+    }
+    let s = &scene.integrator;
+    if crate::integrator_names().all(|n| n != s.name) {
+        return Err(BuildError::new(
+            vec![field("integrator"), field("name")],
+            format!("unknown integrator `{}`", s.name),
+            format!(
+                "one of {}",
+                crate::integrator_names().collect::<Vec<_>>().join(", ")
+            ),
+        ));
+    }
+    if !(s.dt.is_finite() && s.dt > 0.0) {
+        return Err(BuildError::new(
+            vec![field("integrator"), field("dt")],
+            format!("invalid step {}", s.dt),
+            "a positive, finite step (s)",
+        ));
+    }
+    for (name, value) in [("rtol", s.rtol), ("atol", s.atol)] {
+        if let Some(v) = value {
+            let ok = v.is_finite()
+                && if name == "rtol" {
+                    v > 0.0 && v < 1.0
+                } else {
+                    v >= 0.0
+                };
+            if !ok {
+                return Err(BuildError::new(
+                    vec![field("integrator"), field(name)],
+                    format!("invalid tolerance {name} = {v}"),
+                    if name == "rtol" {
+                        "a relative tolerance in (0, 1)"
+                    } else {
+                        "an absolute tolerance ≥ 0"
+                    },
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+impl Scene {
+    /// The particle system this scene describes, or the first problem in it.
+    pub fn build(&self) -> Result<ParticleSystem, BuildError> {
+        check_settings(self)?;
+        let mut sys = ParticleSystem::new();
+        for (k, e) in self.elements.iter().enumerate() {
+            if let Element::Particle { mass, x, v } = e {
+                sys.add_particle(*mass, v3(x), v3(v))
+                    .map_err(|err| locate(k, e, &err))?;
+            }
+        }
+        let n = sys.len();
+        for (k, e) in self.elements.iter().enumerate() {
+            self.add_element(&mut sys, k, e, n)
+                .map_err(|err| match err {
+                    Added::Sim(err) => locate(k, e, &err),
+                    Added::Located(b) => b,
+                })?;
+        }
+        Ok(sys)
+    }
+
+    fn add_element(
+        &self,
+        sys: &mut ParticleSystem,
+        k: usize,
+        e: &Element,
+        n: usize,
+    ) -> Result<(), Added> {
+        match e {
+            Element::Particle { .. } => {}
+            Element::Fixed { particle, at } => {
+                check_index(k, &[field("particle")], *particle, n)?;
+                match at {
+                    Some(at) => sys.control(*particle, Fixed::new(v3(at)))?,
+                    None => sys.fix(*particle)?,
+                }
+            }
+            Element::Motor {
+                particle,
+                center,
+                radius,
+                omega,
+                phase,
+                normal,
+            } => {
+                check_index(k, &[field("particle")], *particle, n)?;
+                let motor = CircleMotor::in_plane(v3(center), v3(normal), *radius, *omega, *phase)
+                    .ok_or(SimError::InvalidPlaneNormal { normal: *normal })?;
+                sys.control(*particle, motor)?;
+            }
+            Element::Spring { a, b, ks, kd, rest } => {
+                check_index(k, &[field("a")], *a, n)?;
+                check_index(k, &[field("b")], *b, n)?;
+                let x = sys.positions();
+                let rest = rest.unwrap_or_else(|| (x[*a] - x[*b]).norm());
+                sys.add_force(DampedSpring::new(*a, *b, rest, *ks, *kd))?;
+            }
+            Element::Constraint {
+                name,
+                particles,
+                params,
+                ks,
+                kd,
+            } => {
+                let here = |sub: Vec<PathStep>| {
+                    let mut p = vec![field("elements"), PathStep::Item(k)];
+                    p.extend(sub);
+                    p
+                };
+                let kind = constraints::by_name(name).ok_or_else(|| {
+                    BuildError::new(
+                        here(vec![field("name")]),
+                        format!("unknown constraint `{name}`"),
+                        format!("one of {}", constraints::names().join(", ")),
+                    )
+                })?;
+                if particles.len() != kind.particles {
+                    return Err(BuildError::new(
+                        here(vec![field("particles")]),
+                        format!(
+                            "`{name}` takes {} particles, got {}",
+                            kind.particles,
+                            particles.len()
+                        ),
+                        format!("a list of {} particle indices", kind.particles),
+                    )
+                    .into());
+                }
+                for (j, &p) in particles.iter().enumerate() {
+                    check_index(k, &[field("particles"), PathStep::Item(j)], p, n)?;
+                }
+                if let Some(unknown) = params
+                    .keys()
+                    .find(|p| !kind.parameters.contains(&p.as_str()))
+                {
+                    return Err(BuildError::new(
+                        here(vec![field("params"), field(unknown)]),
+                        format!("`{name}` has no parameter `{unknown}`"),
+                        format!("parameters {}", kind.parameters.join(", ")),
+                    )
+                    .into());
+                }
+                let mut values = Vec::with_capacity(kind.parameters.len());
+                for p in kind.parameters {
+                    match params.get(*p) {
+                        Some(v) => values.push(*v),
+                        None if kind.rest == Some(*p) => values.push(0.0),
+                        None => {
+                            return Err(BuildError::new(
+                                here(vec![field("params")]),
+                                format!("`{name}` needs parameter `{p}`"),
+                                format!("params with {}", kind.parameters.join(", ")),
+                            )
+                            .into())
+                        }
+                    }
+                }
+                if let Some(rest) = kind.rest.filter(|r| !params.contains_key(*r)) {
+                    let i = kind.parameters.iter().position(|p| *p == rest).unwrap_or(0);
+                    values[i] = kind
+                        .value(particles, &values, sys.positions())
+                        .unwrap_or(0.0);
+                }
+                kind.add(sys, particles, &values, *ks, *kd)?;
+            }
+            Element::Plane {
+                point,
+                normal,
+                restitution,
+                friction,
+            } => {
+                let friction = match *friction {
+                    FrictionModel::None => Friction::None,
+                    FrictionModel::Linear { k_f } => Friction::Linear { k_f },
+                    FrictionModel::NonSlip => Friction::NonSlip,
+                    FrictionModel::Coulomb { mu_s, mu_k } => Friction::Coulomb { mu_s, mu_k },
+                };
+                let plane = PlaneCollider::new(v3(point), v3(normal), *restitution)?
+                    .with_friction(friction)?;
+                sys.add_plane(plane);
+            }
+            Element::Gravity { g } => {
+                sys.add_force(Gravity::new(v3(g)))?;
+            }
+            Element::Drag { k: c } => {
+                sys.add_force(Drag::new(*c))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// An element's error: from the runtime (to be located) or already located.
+enum Added {
+    Sim(SimError),
+    Located(BuildError),
+}
+
+impl From<SimError> for Added {
+    fn from(e: SimError) -> Self {
+        Added::Sim(e)
+    }
+}
+
+impl From<BuildError> for Added {
+    fn from(e: BuildError) -> Self {
+        Added::Located(e)
+    }
+}

@@ -1,0 +1,170 @@
+//! Integrators by name, with collisions when a scene has planes.
+//!
+//! [`Stepper`] is what runs a scene: the method named by the scene's
+//! [`IntegratorSettings`] — wrapped in a
+//! [`Colliding`](phasespace_sim::collide::Colliding) stepper only when the
+//! system has planes, so a scene without planes runs no collision pass.
+//! Adaptive methods get the file's tolerances.
+//!
+//! For checkpoints, [`Stepper::memory`] gives the state a method carries
+//! from one step to the next beyond the particle system (an adaptive
+//! method's next step size), and [`Stepper::restore`] puts it back.
+
+use crate::scene::{CollisionPolicy, IntegratorSettings};
+use phasespace_sim::collide::{Colliding, Policy};
+use phasespace_sim::integrate::{self, Dop853, Dopri5, Integrator};
+use phasespace_sim::{ParticleSystem, SimError};
+
+/// The integrator names a scene file may use.
+pub fn integrator_names() -> impl Iterator<Item = &'static str> {
+    integrate::NAMES.iter().copied()
+}
+
+/// A method: one of the runtime's, by name.
+pub enum Method {
+    /// A fixed-step method (no state a checkpoint needs beyond the system).
+    Fixed(Box<dyn Integrator>),
+    /// Dormand–Prince 5(4).
+    Dopri5(Dopri5),
+    /// DOP853.
+    Dop853(Dop853),
+}
+
+impl Method {
+    /// The method named `name` with the settings' tolerances.
+    pub fn new(settings: &IntegratorSettings) -> Result<Self, SimError> {
+        let rtol = settings.rtol.unwrap_or(1e-6);
+        let atol = settings.atol.unwrap_or(rtol * 1e-3);
+        Ok(match settings.name.as_str() {
+            "dopri5" => Method::Dopri5(Dopri5::with_tolerances(rtol, atol)?),
+            "dop853" => Method::Dop853(Dop853::with_tolerances(rtol, atol)?),
+            name => Method::Fixed(integrate::by_name(name).ok_or(SimError::InvalidParameter {
+                owner: "integrator",
+                parameter: "name",
+                expected: "a name of integrate::NAMES",
+                value: f64::NAN,
+            })?),
+        })
+    }
+
+    fn as_dyn(&mut self) -> &mut dyn Integrator {
+        match self {
+            Method::Fixed(m) => m.as_mut(),
+            Method::Dopri5(m) => m,
+            Method::Dop853(m) => m,
+        }
+    }
+
+    fn as_ref_dyn(&self) -> &dyn Integrator {
+        match self {
+            Method::Fixed(m) => m.as_ref(),
+            Method::Dopri5(m) => m,
+            Method::Dop853(m) => m,
+        }
+    }
+}
+
+impl Integrator for Method {
+    fn name(&self) -> &'static str {
+        self.as_ref_dyn().name()
+    }
+
+    fn order(&self) -> u32 {
+        self.as_ref_dyn().order()
+    }
+
+    fn step(&mut self, system: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
+        self.as_dyn().step(system, dt)
+    }
+}
+
+/// What a method carries between steps, for checkpoints.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Memory {
+    /// An adaptive method's next trial step size (s).
+    pub step_size: Option<f64>,
+}
+
+/// The method of a scene, with a collision pass only when it has planes.
+pub enum Stepper {
+    /// No planes: the method alone.
+    Plain(Method),
+    /// Planes: the method inside a collision stepper.
+    Colliding(Colliding<Method>),
+}
+
+impl Stepper {
+    /// The stepper for `settings` on `system`.
+    pub fn new(settings: &IntegratorSettings, system: &ParticleSystem) -> Result<Self, SimError> {
+        let method = Method::new(settings)?;
+        Ok(if system.planes().is_empty() {
+            Stepper::Plain(method)
+        } else {
+            let policy = match settings.collisions {
+                CollisionPolicy::Rollback => Policy::Rollback,
+                CollisionPolicy::Displace => Policy::Displace,
+            };
+            Stepper::Colliding(Colliding::new(method, policy))
+        })
+    }
+
+    /// The method.
+    pub fn method(&self) -> &Method {
+        match self {
+            Stepper::Plain(m) => m,
+            Stepper::Colliding(c) => c.inner(),
+        }
+    }
+
+    fn method_mut(&mut self) -> &mut Method {
+        match self {
+            Stepper::Plain(m) => m,
+            Stepper::Colliding(c) => c.inner_mut(),
+        }
+    }
+
+    /// Whether the collision pass runs.
+    pub fn collides(&self) -> bool {
+        matches!(self, Stepper::Colliding(_))
+    }
+
+    /// The state the method carries to its next step.
+    pub fn memory(&self) -> Memory {
+        Memory {
+            step_size: match self.method() {
+                Method::Fixed(_) => None,
+                Method::Dopri5(m) => m.step_size(),
+                Method::Dop853(m) => m.step_size(),
+            },
+        }
+    }
+
+    /// Put back what [`memory`](Self::memory) returned.
+    pub fn restore(&mut self, memory: &Memory) -> Result<(), SimError> {
+        if let Some(h) = memory.step_size {
+            match self.method_mut() {
+                Method::Fixed(_) => {}
+                Method::Dopri5(m) => m.set_step_size(h)?,
+                Method::Dop853(m) => m.set_step_size(h)?,
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Integrator for Stepper {
+    fn name(&self) -> &'static str {
+        self.method().name()
+    }
+
+    fn order(&self) -> u32 {
+        self.method().order()
+    }
+
+    fn step(&mut self, system: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
+        match self {
+            Stepper::Plain(m) => m.step(system, dt),
+            Stepper::Colliding(c) => c.step(system, dt),
+        }
+    }
+}
