@@ -32,13 +32,23 @@
 //!                               f̃ += −μ_k λ f̃ₜ/|f̃ₜ|  otherwise (breaks away)
 //! ```
 //!
-//! The Coulomb law is regularised at `vₜ = 0` by the stick speed `v_s`
-//! ([`ContactSettings::stick_speed`](super::ContactSettings::stick_speed)):
-//! below it the direction `vₜ/|vₜ|` (undefined at 0, and flipping sign with
-//! rounding) is not used; instead the particle sticks, and the collision
-//! stepper zeroes `vₜ` of sticking contacts between steps, so a held
-//! particle is exactly at rest. A sliding particle that stops within a step
-//! (its `vₜ` reverses) is caught by the stepper, which stops it there.
+//! The Coulomb law is regularised at `vₜ = 0` in two ways.
+//!
+//! * Below the stick speed `v_s`
+//!   ([`ContactSettings::stick_speed`](super::ContactSettings::stick_speed))
+//!   the direction `vₜ/|vₜ|` (undefined at 0, flipping with rounding) is not
+//!   used: the particle sticks, and the collision stepper zeroes `vₜ` of
+//!   sticking contacts between steps, so a held particle is exactly at rest.
+//! * A particle that stops *within* a step would, at the trial states of
+//!   the stages past the stop, see its `vₜ` reversed and the friction
+//!   flipped: the stages disagree and the step lands anywhere (for RK4 it
+//!   creeps back and forth, never reaching `vₜ = 0`). So during a step of
+//!   the collision stepper, a contact that started the step sliding along
+//!   `û₀` keeps its friction along `−û₀` at any trial state where `vₜ·û₀ ≤ 0`
+//!   (past the stop): the deceleration continues smoothly through zero, the
+//!   stepper sees `vₜ·û₀` change sign, locates that instant like an impact,
+//!   and stops the particle there. Where `vₜ·û₀ > 0` the exact law
+//!   `vₜ/|vₜ|` is used, so curved sliding keeps the integrator's order.
 
 use super::plane::Friction;
 use super::set::ColliderSet;
@@ -65,6 +75,7 @@ impl ColliderSet {
     ) {
         let s = &self.settings;
         let mut contacts = [0usize; MAX_CONTACTS];
+        let slip = |i: usize| self.slip.get(i).copied().flatten();
         for (i, fi) in f.iter_mut().enumerate() {
             if inv_mass[i] == 0.0 {
                 continue;
@@ -80,14 +91,21 @@ impl ColliderSet {
                 }
             }
             if count > 0 {
-                *fi = self.contact_force(&contacts[..count], *fi, &v[i]);
+                *fi = self.contact_force(&contacts[..count], *fi, &v[i], slip(i));
             }
         }
     }
 
     /// The force on one particle with applied force `f` and velocity `v`
-    /// touching the planes `contacts`, after contact and friction.
-    fn contact_force(&self, contacts: &[usize], f: Vec3, v: &Vec3) -> Vec3 {
+    /// touching the planes `contacts`, after contact and friction; `slip`
+    /// is the Coulomb plane it started the step sliding on, with `û₀`.
+    fn contact_force(
+        &self,
+        contacts: &[usize],
+        f: Vec3,
+        v: &Vec3,
+        slip: Option<(usize, Vec3)>,
+    ) -> Vec3 {
         let mut load = [0.0f64; MAX_CONTACTS];
         let mut fc = f;
         let scale = f.norm() * 1e-15;
@@ -118,7 +136,10 @@ impl ColliderSet {
                 Friction::NonSlip => return Vec3::zeros(),
                 Friction::Coulomb { mu_s, mu_k } => {
                     let speed = vt.norm();
-                    if speed > self.settings.stick_speed {
+                    let start = slip.and_then(|(q, dir)| (q == p).then_some(dir));
+                    if let Some(dir) = start.filter(|dir| vt.dot(dir) <= 0.0) {
+                        fc -= dir * (mu_k * lambda);
+                    } else if speed > self.settings.stick_speed {
                         fc -= vt * (mu_k * lambda / speed);
                     } else {
                         let ft = fc - n * n.dot(&fc);

@@ -63,7 +63,7 @@
 //! sys.add_plane(PlaneCollider::floor(0.0, 0.5)?.with_friction(Friction::NonSlip)?);
 //! let mut stepper = Colliding::new(Rk4::new(), Policy::Rollback);
 //! let mut apex: f64 = 0.0;
-//! for _ in 0..600 {
+//! for _ in 0..800 {
 //!     stepper.step(&mut sys, 1e-3)?;
 //!     if sys.velocities()[0].y > 0.0 {
 //!         apex = apex.max(sys.positions()[0].y);

@@ -5,8 +5,16 @@
 //! reflected and scaled by the restitution,
 //!
 //! ```text
-//! vₙ⁺ = −r vₙ,   and vₙ⁺ = 0 when −r vₙ ≤ rest_speed (the particle comes to rest),
+//! vₙ⁺ = −r vₙ,   and vₙ⁺ = 0 when −r vₙ ≤ v_rest (the particle comes to rest),
+//! v_rest = max(rest_speed, aₙ dt)
 //! ```
+//!
+//! where `aₙ` is the particle's acceleration into the plane just before the
+//! impact (estimated from its velocity change over the sub-step) and `dt`
+//! the step: a rebound that would be back on the plane within about two
+//! steps is below what the integrator resolves. Without this an explicit
+//! method, which gains `≈ g dt` of rebound speed per flight, would bounce
+//! forever at `vₙ ≈ g dt/(1 − r)` instead of coming to rest.
 //!
 //! and the tangential velocity `vₜ` is changed by the plane's friction:
 //! unchanged for [`Friction::None`] and [`Friction::Linear`] (a force law,
@@ -20,7 +28,6 @@
 //! step left it, moved back onto the plane (displacement).
 
 use super::plane::{Friction, PlaneCollider};
-use super::set::ContactSettings;
 use crate::Vec3;
 
 /// How a [`Colliding`](super::Colliding) integrator handles a particle
@@ -73,15 +80,16 @@ pub struct CollisionEvent {
 }
 
 /// The velocity after an impact of a particle moving with `v` on `plane`
-/// (unchanged when it is not approaching, `N·v ≥ 0`).
-pub(crate) fn impact_velocity(plane: &PlaneCollider, settings: &ContactSettings, v: &Vec3) -> Vec3 {
+/// (unchanged when it is not approaching, `N·v ≥ 0`); a rebound slower than
+/// `rest` ends at rest.
+pub(crate) fn impact_velocity(plane: &PlaneCollider, rest: f64, v: &Vec3) -> Vec3 {
     let n = plane.normal();
     let vn = n.dot(v);
     if vn >= 0.0 {
         return *v;
     }
     let mut out = -plane.restitution() * vn;
-    if out <= settings.rest_speed {
+    if out <= rest {
         out = 0.0;
     }
     let vt = v - n * vn;

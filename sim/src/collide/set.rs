@@ -6,7 +6,7 @@
 
 use super::plane::PlaneCollider;
 use crate::error::SimError;
-use crate::ParticleSystem;
+use crate::{ParticleSystem, Vec3};
 
 /// Thresholds that decide when a particle is *on* a plane and *resting*
 /// on it (reference §7.3: "on the collision surface, with zero normal
@@ -66,6 +66,11 @@ impl ContactSettings {
 pub struct ColliderSet {
     pub(crate) planes: Vec<PlaneCollider>,
     pub(crate) settings: ContactSettings,
+    /// Per particle, during a step of the collision stepper: the Coulomb
+    /// plane it slides on and the direction `û₀` of its sliding velocity at
+    /// the start of the step (see [`contact`](super::contact)). Empty
+    /// outside such steps.
+    pub(crate) slip: Vec<Option<(usize, Vec3)>>,
 }
 
 impl ColliderSet {

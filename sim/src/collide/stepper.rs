@@ -42,10 +42,10 @@
 //! spends nothing beyond the two `O(n × planes)` passes that both policies
 //! make per step.
 
+use super::locate::first_root;
 use super::plane::{Friction, PlaneCollider};
 use super::response::{impact_velocity, project, CollisionEvent, EventKind, Policy};
 use super::set::ContactSettings;
-use super::locate::first_root;
 use crate::integrate::{check_dt, Integrator};
 use crate::{ParticleSystem, SimError, Vec3};
 
@@ -125,6 +125,8 @@ pub struct Colliding<I> {
     /// State at the start of the current sub-step.
     y0: Vec<f64>,
     log: Log,
+    /// The outer step being taken (s).
+    dt: f64,
 }
 
 /// The responses of the current step and the running counts.
@@ -135,7 +137,15 @@ struct Log {
 }
 
 impl Log {
-    fn record(&mut self, time: f64, particle: usize, plane: usize, kind: EventKind, v_before: Vec3, v_after: Vec3) {
+    fn record(
+        &mut self,
+        time: f64,
+        particle: usize,
+        plane: usize,
+        kind: EventKind,
+        v_before: Vec3,
+        v_after: Vec3,
+    ) {
         match kind {
             EventKind::Impact => self.stats.impacts += 1,
             EventKind::Displaced => self.stats.displaced += 1,
@@ -164,6 +174,7 @@ impl<I: Integrator> Colliding<I> {
             y_start: Vec::new(),
             y0: Vec::new(),
             log: Log::default(),
+            dt: 0.0,
         }
     }
 
@@ -215,9 +226,11 @@ impl<I: Integrator> Colliding<I> {
         t_start: f64,
         dt: f64,
     ) -> Result<(), SimError> {
+        self.dt = dt;
         let t_end = t_start + dt;
         let t_eps = 64.0 * f64::EPSILON * t_end.abs().max(dt);
         self.settle(sys, false);
+        self.mark_sliding(sys);
         let mut events = 0;
         loop {
             let t0 = sys.t;
@@ -242,8 +255,47 @@ impl<I: Integrator> Colliding<I> {
             self.roll_back(sys, t0, h, candidate, t_eps)?;
         }
         sys.t = t_end;
+        clear_sliding(sys);
         self.settle(sys, true);
         Ok(())
+    }
+
+    /// Record, for every particle sliding on a Coulomb plane, the direction
+    /// `û₀` of its sliding velocity, which the contact law keeps past a stop
+    /// within the step (see [`contact`](super::contact)).
+    fn mark_sliding(&self, sys: &mut ParticleSystem) {
+        let coulomb = |p: &PlaneCollider| matches!(p.friction(), Friction::Coulomb { .. });
+        if !self.planes.iter().any(coulomb) {
+            return;
+        }
+        let s = &self.settings;
+        let ParticleSystem {
+            x,
+            v,
+            inv_mass,
+            colliders,
+            ..
+        } = sys;
+        let Some(set) = colliders.as_deref_mut() else {
+            return;
+        };
+        set.slip.clear();
+        set.slip.resize(x.len(), None);
+        for (i, slot) in set.slip.iter_mut().enumerate() {
+            if inv_mass[i] == 0.0 {
+                continue;
+            }
+            *slot = self.planes.iter().enumerate().find_map(|(p, plane)| {
+                let n = plane.normal();
+                let vt = tangential(plane, &v[i]);
+                let speed = vt.norm();
+                (coulomb(plane)
+                    && plane.distance(&x[i]).abs() <= s.tolerance
+                    && n.dot(&v[i]).abs() <= s.rest_speed
+                    && speed > s.stick_speed)
+                    .then(|| (p, vt / speed))
+            });
+        }
     }
 
     /// Roll the system back to the first event in `(t₀, t₀ + h]` and
@@ -267,7 +319,7 @@ impl<I: Integrator> Colliding<I> {
                 _ => break,
             }
         }
-        self.respond(sys, candidate.event);
+        self.respond(sys, candidate.event, t0);
         Ok(())
     }
 
@@ -340,6 +392,18 @@ impl<I: Integrator> Colliding<I> {
         Ok(lo)
     }
 
+    /// The rebound speed below which an impact ends at rest,
+    /// `max(rest_speed, aₙ dt)`, with the acceleration into the plane `aₙ`
+    /// estimated from the velocities `v0` and `v` `elapsed` seconds apart.
+    fn rest_speed(&self, plane: &PlaneCollider, v0: &Vec3, v: &Vec3, elapsed: f64) -> f64 {
+        let rest = self.settings.rest_speed;
+        if elapsed <= 0.0 {
+            return rest;
+        }
+        let into = -plane.normal().dot(&(v - v0)) / elapsed;
+        rest.max(into * self.dt)
+    }
+
     fn event_value(&self, sys: &ParticleSystem, event: &Pending) -> f64 {
         match *event {
             Pending::Impact { particle, plane } => self.planes[plane].distance(&sys.x[particle]),
@@ -371,7 +435,10 @@ impl<I: Integrator> Colliding<I> {
                     let root = first_root(d0, n.dot(&v0), d1, n.dot(v1), span);
                     Some(Candidate {
                         s: root,
-                        event: Pending::Impact { particle: i, plane: p },
+                        event: Pending::Impact {
+                            particle: i,
+                            plane: p,
+                        },
                         g0: d0,
                         g1: d1,
                     })
@@ -413,20 +480,23 @@ impl<I: Integrator> Colliding<I> {
     /// Apply the response to `event` at the current state: for an impact,
     /// every particle on a plane and approaching it bounces (simultaneous
     /// impacts, corners); for a stop, the particle sticks.
-    fn respond(&mut self, sys: &mut ParticleSystem, event: Pending) {
+    fn respond(&mut self, sys: &mut ParticleSystem, event: Pending, t0: f64) {
         let time = sys.t;
         let tol = self.settings.tolerance;
+        let elapsed = time - t0;
         match event {
             Pending::Impact { particle, plane } => {
                 for i in 0..sys.len() {
                     if sys.inv_mass[i] == 0.0 {
                         continue;
                     }
+                    let v0 = Vec3::new(self.y0[6 * i + 3], self.y0[6 * i + 4], self.y0[6 * i + 5]);
                     for (p, pl) in self.planes.iter().enumerate() {
                         let chosen = i == particle && p == plane;
                         let (x, v) = (sys.x[i], sys.v[i]);
                         if pl.distance(&x) <= tol && (chosen || pl.normal().dot(&v) < 0.0) {
-                            let v_after = impact_velocity(pl, &self.settings, &v);
+                            let rest = self.rest_speed(pl, &v0, &v, elapsed);
+                            let v_after = impact_velocity(pl, rest, &v);
                             sys.x[i] = project(pl, &x);
                             sys.v[i] = v_after;
                             self.log.record(time, i, p, EventKind::Impact, v, v_after);
@@ -440,7 +510,15 @@ impl<I: Integrator> Colliding<I> {
                 let v = sys.v[particle];
                 let v_after = v - tangential(&self.planes[plane], &v);
                 sys.v[particle] = v_after;
-                self.log.record(time, particle, plane, EventKind::Stop, v, v_after);
+                if let Some(slot) = sys
+                    .colliders
+                    .as_deref_mut()
+                    .and_then(|c| c.slip.get_mut(particle))
+                {
+                    *slot = None;
+                }
+                self.log
+                    .record(time, particle, plane, EventKind::Stop, v, v_after);
             }
         }
         sys.touch();
@@ -458,6 +536,9 @@ impl<I: Integrator> Colliding<I> {
                 continue;
             }
             let (mut x, mut v) = (sys.x[i], sys.v[i]);
+            let start = &self.y_start[6 * i + 3..6 * i + 6];
+            let v_start = Vec3::new(start[0], start[1], start[2]);
+            let elapsed = if end { self.dt } else { 0.0 };
             // Behind one or more planes: project onto each in turn until
             // inside all (one sweep for orthogonal planes).
             for _ in 0..MAX_PROJECTIONS {
@@ -466,7 +547,8 @@ impl<I: Integrator> Colliding<I> {
                     if plane.distance(&x) < -s.tolerance {
                         inside = false;
                         x = project(plane, &x);
-                        let after = impact_velocity(plane, &s, &v);
+                        let rest = self.rest_speed(plane, &v_start, &v, elapsed);
+                        let after = impact_velocity(plane, rest, &v);
                         self.log.record(time, i, p, EventKind::Displaced, v, after);
                         v = after;
                     }
@@ -484,7 +566,8 @@ impl<I: Integrator> Colliding<I> {
                 let n = plane.normal();
                 let vn = n.dot(&v);
                 if vn < -s.rest_speed {
-                    let after = impact_velocity(plane, &s, &v);
+                    let rest = self.rest_speed(plane, &v_start, &v, elapsed);
+                    let after = impact_velocity(plane, rest, &v);
                     self.log.record(time, i, p, EventKind::Impact, v, after);
                     v = after;
                     x = project(plane, &x);
@@ -494,7 +577,7 @@ impl<I: Integrator> Colliding<I> {
                     continue;
                 }
                 if vn < 0.0 {
-                    v = impact_velocity(plane, &s, &v);
+                    v = impact_velocity(plane, s.rest_speed, &v);
                 }
                 if d != 0.0 && n.dot(&v) <= 0.0 {
                     x = project(plane, &x);
@@ -505,8 +588,7 @@ impl<I: Integrator> Colliding<I> {
                         let vt = tangential(plane, &v);
                         let speed = vt.norm();
                         let reversed = end && {
-                            let c = &self.y_start[6 * i + 3..6 * i + 6];
-                            let vt0 = tangential(plane, &Vec3::new(c[0], c[1], c[2]));
+                            let vt0 = tangential(plane, &v_start);
                             vt0.norm() > s.stick_speed && vt.dot(&vt0) <= 0.0
                         };
                         if speed > 0.0 && (speed <= s.stick_speed || reversed) {
@@ -560,6 +642,7 @@ impl<I: Integrator> Integrator for Colliding<I> {
         sys.get_state(&mut self.y_start)?;
         let result = self.step_with_planes(sys, t_start, dt);
         if result.is_err() {
+            clear_sliding(sys);
             // Keep the state the step started from (the inner integrator
             // kept the last sub-step's start, which may be mid-step).
             sys.t = t_start;
@@ -583,6 +666,13 @@ impl<J: Integrator + ?Sized> Integrator for Box<J> {
 
     fn step(&mut self, sys: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
         (**self).step(sys, dt)
+    }
+}
+
+/// Forget the sliding directions of the step.
+fn clear_sliding(sys: &mut ParticleSystem) {
+    if let Some(set) = sys.colliders.as_deref_mut() {
+        set.slip.clear();
     }
 }
 
