@@ -31,6 +31,8 @@ pub mod plot;
 #[cfg(feature = "cli")]
 pub mod render;
 #[cfg(feature = "cli")]
+pub mod report;
+#[cfg(feature = "cli")]
 pub mod run;
 pub use phasespace_sim::*;
 

@@ -36,6 +36,56 @@ enum Command {
     /// Simulate a scene headless and write summary.md, energy.svg,
     /// energy.csv, trajectory.csv and animation.gif into --out.
     Run(RunArgs),
+    /// Report error against run time and stability (Markdown + SVG + CSV):
+    /// the built-in study, or with SCENE the same study on your scene,
+    /// ending with a recommendation.
+    Report(ReportArgs),
+}
+
+#[derive(Args)]
+struct ReportArgs {
+    /// A scene file to study instead of the built-in problems.
+    scene: Option<PathBuf>,
+    /// Smaller sweeps: the built-in report in under 2 minutes on 2 cores.
+    #[arg(long)]
+    quick: bool,
+    /// Output folder.
+    #[arg(long, default_value = "out/report")]
+    out: PathBuf,
+    /// With SCENE: the position error (m) the recommendation must reach.
+    #[arg(long, default_value_t = 1e-3)]
+    tolerance: f64,
+    /// Folder of the example scenes measured by "what a scene leaves out".
+    #[arg(long, default_value = "examples/scenes")]
+    scenes: PathBuf,
+}
+
+fn report_command(a: ReportArgs) -> Result<(), String> {
+    let path = match &a.scene {
+        Some(s) => {
+            if !(a.tolerance.is_finite() && a.tolerance > 0.0) {
+                return Err(format!(
+                    "--tolerance {}: expected a positive error in metres",
+                    a.tolerance
+                ));
+            }
+            let loaded = scene::load(s).map_err(|e| e.to_string())?;
+            phasespace::report::user::report(&loaded, a.tolerance, &a.out, a.quick, true)?
+        }
+        None => {
+            let config = if a.quick {
+                phasespace::report::Config::quick()
+            } else {
+                phasespace::report::Config::full()
+            };
+            phasespace::report::general(&a.out, &config, &a.scenes, true)?
+        }
+    };
+    println!(
+        "report written: {} (plots and CSV beside it)",
+        path.display()
+    );
+    Ok(())
 }
 
 #[derive(Args)]
@@ -172,6 +222,7 @@ fn main() -> ExitCode {
     let outcome = match cli.command {
         Command::Scenes { paths } => scenes(paths),
         Command::Run(a) => run_command(a),
+        Command::Report(a) => report_command(a),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

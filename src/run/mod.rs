@@ -271,7 +271,7 @@ fn sample(sys: &ParticleSystem) -> Sample {
     }
 }
 
-fn progress_bar(show: bool, total: u64, first: u64) -> Option<indicatif::ProgressBar> {
+pub(crate) fn progress_bar(show: bool, total: u64, first: u64) -> Option<indicatif::ProgressBar> {
     use std::io::IsTerminal;
     let quiet = !show
         || std::env::var_os("CI").is_some_and(|v| v != "false" && v != "0")

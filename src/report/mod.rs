@@ -1,0 +1,465 @@
+//! Reports of error against run time and of stability: `phasespace report`.
+//!
+//! * [`general`] — the built-in study: work-precision diagrams (maximum
+//!   position error against median wall time and against force
+//!   evaluations, log–log, one line per integrator) on problems with
+//!   independent references ([`problems`]), the measured order of every
+//!   integrator on every problem ([`study::measured_order`]), the stability
+//!   map of the stiff chain with its theoretical limit ([`stability`]), and
+//!   what each example scene leaves out ([`leaves_out`]).
+//! * [`user`] — the same study on a user's scene file, whose reference is
+//!   computed ([`user::reference`]), ending with a recommendation.
+//!
+//! Everything goes into one folder: `report.md`, one SVG per plot and a CSV
+//! of every measured point.
+
+pub mod leaves_out;
+pub mod problems;
+pub mod stability;
+pub mod study;
+pub mod user;
+
+use crate::plot::{self, LineChart, Series, StabilityMap};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use study::{Point, Problem, Setting};
+
+/// Sizes of a report.
+#[derive(Clone, Debug)]
+pub struct Config {
+    /// Steps per output interval swept by fixed-step methods.
+    pub per_output: Vec<usize>,
+    /// Tolerances swept by adaptive methods.
+    pub rtols: Vec<f64>,
+    /// Timed runs per point (median).
+    pub repeats: usize,
+    /// Cloth size, duration and reference resolution.
+    pub cloth: (usize, f64, usize),
+    /// Steps per output swept on the cloth (it needs small steps).
+    pub cloth_per_output: Vec<usize>,
+    /// Stiffness values of the stability map.
+    pub ks: Vec<f64>,
+    /// Step sizes of the stability map.
+    pub dts: Vec<f64>,
+    /// Particles of the stiff chain.
+    pub chain: usize,
+    /// Steps and repeats of the "leaves out" timing.
+    pub cost_steps: (usize, usize),
+}
+
+fn logspace(a: f64, b: f64, per_decade: usize) -> Vec<f64> {
+    let n = ((b / a).log10() * per_decade as f64).round() as usize;
+    (0..=n)
+        .map(|k| a * 10f64.powf(k as f64 / per_decade as f64))
+        .collect()
+}
+
+impl Config {
+    /// `--quick`: under 2 minutes on 2 cores.
+    pub fn quick() -> Self {
+        Self {
+            per_output: vec![1, 2, 4, 8, 16, 32],
+            rtols: vec![1e-3, 1e-5, 1e-7, 1e-9],
+            repeats: 3,
+            cloth: (8, 0.2, 2048),
+            cloth_per_output: vec![16, 32, 64, 128, 256],
+            ks: logspace(1e3, 1e7, 1),
+            dts: logspace(1e-6, 1e-2, 2),
+            chain: 20,
+            cost_steps: (300, 3),
+        }
+    }
+
+    /// The full report: under 20 minutes on 2 cores.
+    pub fn full() -> Self {
+        Self {
+            per_output: vec![1, 2, 4, 8, 16, 32, 64, 128, 256],
+            rtols: logspace(1e-12, 1e-3, 1).into_iter().rev().collect(),
+            repeats: 5,
+            cloth: (32, 0.5, 4096),
+            cloth_per_output: vec![16, 32, 64, 128, 256, 512],
+            ks: logspace(1e3, 1e7, 2),
+            dts: logspace(1e-6, 1e-2, 4),
+            chain: 20,
+            cost_steps: (2000, 5),
+        }
+    }
+
+    /// A tiny configuration for tests.
+    pub fn tiny() -> Self {
+        Self {
+            per_output: vec![1, 2, 4],
+            rtols: vec![1e-4, 1e-6],
+            repeats: 1,
+            cloth: (4, 0.05, 64),
+            cloth_per_output: vec![16, 32],
+            ks: vec![1e3, 1e5],
+            dts: vec![1e-5, 1e-3],
+            chain: 5,
+            cost_steps: (10, 1),
+        }
+    }
+}
+
+/// Fixed-step integrators (every runtime name without error control).
+pub fn fixed_methods() -> Vec<&'static str> {
+    crate::integrator_names()
+        .filter(|n| !matches!(*n, "dopri5" | "dop853"))
+        .collect()
+}
+
+/// Adaptive integrators.
+pub const ADAPTIVE: [&str; 2] = ["dopri5", "dop853"];
+
+/// Every setting of the sweep.
+pub fn settings(per_output: &[usize], rtols: &[f64]) -> Vec<Setting> {
+    let mut s = Vec::new();
+    for name in fixed_methods() {
+        for &m in per_output {
+            s.push(Setting::Fixed {
+                name: name.into(),
+                per_output: m,
+            });
+        }
+    }
+    for name in ADAPTIVE {
+        for &rtol in rtols {
+            s.push(Setting::Adaptive {
+                name: name.into(),
+                rtol,
+            });
+        }
+    }
+    s
+}
+
+/// A progress bar over `n` tasks (hidden off a terminal and in CI).
+pub(crate) fn progress(show: bool, n: u64) -> Option<indicatif::ProgressBar> {
+    crate::run::progress_bar(show, n, 0)
+}
+
+/// Run the whole sweep on `problem`.
+pub fn sweep(
+    problem: &Problem,
+    settings: &[Setting],
+    repeats: usize,
+    bar: &Option<indicatif::ProgressBar>,
+) -> Vec<Point> {
+    settings
+        .iter()
+        .map(|s| {
+            let p = study::measure(problem, s, repeats);
+            if let Some(b) = bar {
+                b.inc(1);
+            }
+            p
+        })
+        .collect()
+}
+
+/// CSV of points.
+pub fn points_csv(points: &[Point]) -> String {
+    let mut s =
+        String::from("problem,integrator,dt,rtol,max_error,median_wall_s,evaluations,finished\n");
+    for p in points {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{}",
+            p.problem,
+            p.integrator,
+            p.dt.map_or(String::new(), |d| d.to_string()),
+            p.rtol.map_or(String::new(), |d| d.to_string()),
+            p.error,
+            p.wall,
+            p.evaluations,
+            p.finished
+        );
+    }
+    s
+}
+
+/// The two work-precision plots of one problem; returns their file names.
+pub fn work_precision_plots(
+    dir: &Path,
+    problem: &str,
+    points: &[Point],
+) -> Result<[String; 2], String> {
+    let mut names: Vec<&str> = Vec::new();
+    for p in points {
+        if !names.contains(&p.integrator.as_str()) {
+            names.push(&p.integrator);
+        }
+    }
+    let series = |cost: &dyn Fn(&Point) -> f64| -> Vec<Series> {
+        names
+            .iter()
+            .map(|n| Series {
+                label: n.to_string(),
+                points: points
+                    .iter()
+                    .filter(|p| p.integrator == *n && p.finished)
+                    .map(|p| (cost(p), p.error))
+                    .collect(),
+                markers: true,
+            })
+            .collect()
+    };
+    let time = format!("work-precision-{problem}-time.svg");
+    let evals = format!("work-precision-{problem}-evaluations.svg");
+    plot::line_chart(
+        &dir.join(&time),
+        &LineChart {
+            title: format!("{problem}: max position error against median wall time"),
+            x_label: "median wall time (s)".into(),
+            y_label: "max position error (m)".into(),
+            log_x: true,
+            log_y: true,
+            series: series(&|p| p.wall.max(1e-7)),
+        },
+    )?;
+    plot::line_chart(
+        &dir.join(&evals),
+        &LineChart {
+            title: format!("{problem}: max position error against force evaluations"),
+            x_label: "force evaluations".into(),
+            y_label: "max position error (m)".into(),
+            log_x: true,
+            log_y: true,
+            series: series(&|p| p.evaluations as f64),
+        },
+    )?;
+    Ok([time, evals])
+}
+
+/// Measured orders per integrator of one problem's points.
+pub fn orders(points: &[Point]) -> Vec<(String, Option<f64>)> {
+    let mut names: Vec<String> = Vec::new();
+    for p in points {
+        if !names.contains(&p.integrator) {
+            names.push(p.integrator.clone());
+        }
+    }
+    names
+        .into_iter()
+        .map(|n| {
+            let mine: Vec<Point> = points
+                .iter()
+                .filter(|p| p.integrator == n)
+                .cloned()
+                .collect();
+            (n, study::measured_order(&mine))
+        })
+        .collect()
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> Result<PathBuf, String> {
+    let p = dir.join(name);
+    std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+    Ok(p)
+}
+
+/// The built-in report into `dir`; returns the path of `report.md`.
+pub fn general(
+    dir: &Path,
+    config: &Config,
+    scenes_dir: &Path,
+    show_progress: bool,
+) -> Result<PathBuf, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let started = std::time::Instant::now();
+    let mut md = String::new();
+    let _ = writeln!(md, "# phasespace report\n");
+    let _ = writeln!(
+        md,
+        "Error against run time, stability, and what each scene leaves out. Every number below is in a CSV beside this file.\n"
+    );
+    // 1. Work-precision.
+    let _ = writeln!(md, "## Error against run time\n");
+    let _ = writeln!(
+        md,
+        "Error: maximum over the output times and particles of `|x − x_ref|` (m). Cost: median wall time of {} runs, and force evaluations. \
+         Fixed-step methods take `m` steps per output interval (`m` in {:?}); adaptive ones are swept over `rtol` in {:?} with `atol = rtol·1e-3`.\n",
+        config.repeats, config.per_output, config.rtols
+    );
+    let problems: Vec<(Problem, Vec<Setting>)> = {
+        let all = settings(&config.per_output, &config.rtols);
+        let (n, t, fine) = config.cloth;
+        let cloth_settings = settings(&config.cloth_per_output, &config.rtols);
+        vec![
+            (problems::oscillator(), all.clone()),
+            (problems::projectile(), all.clone()),
+            (problems::pendulum(), all.clone()),
+            (problems::cloth(n, t, fine), cloth_settings),
+        ]
+    };
+    let total: u64 = problems.iter().map(|(_, s)| s.len() as u64).sum::<u64>()
+        + (config.ks.len() * config.dts.len() * fixed_methods().len()) as u64;
+    let bar = progress(show_progress, total);
+    let mut all_points = Vec::new();
+    let mut order_rows = Vec::new();
+    for (problem, s) in &problems {
+        let points = sweep(problem, s, config.repeats, &bar);
+        let [time, evals] = work_precision_plots(dir, &problem.name, &points)?;
+        let _ = writeln!(
+            md,
+            "### {} (reference: {})\n\n![]({time})\n![]({evals})\n",
+            problem.name, problem.reference_kind
+        );
+        for (name, order) in orders(&points) {
+            order_rows.push((problem.name.clone(), name, order));
+        }
+        all_points.extend(points);
+    }
+    write(dir, "work-precision.csv", &points_csv(&all_points))?;
+    let _ = writeln!(md, "### Measured order of convergence\n");
+    let _ = writeln!(
+        md,
+        "Slope of log error against log dt (fixed step) or minus the slope against log evaluations (adaptive), over points with error in [1e-11, 1e-1].\n"
+    );
+    let mut names: Vec<String> = Vec::new();
+    for (_, n, _) in &order_rows {
+        if !names.contains(n) {
+            names.push(n.clone());
+        }
+    }
+    let _ = write!(md, "| integrator |");
+    for (p, _) in &problems {
+        let _ = write!(md, " {} |", p.name);
+    }
+    let _ = writeln!(md, "\n|---|{}", "---|".repeat(problems.len()));
+    let mut order_csv = String::from("problem,integrator,measured_order\n");
+    for n in &names {
+        let _ = write!(md, "| {n} |");
+        for (p, _) in &problems {
+            let o = order_rows
+                .iter()
+                .find(|(q, m, _)| *q == p.name && m == n)
+                .and_then(|r| r.2);
+            let _ = write!(md, " {} |", o.map_or("—".into(), |o| format!("{o:.2}")));
+            let _ = writeln!(
+                order_csv,
+                "{},{n},{}",
+                p.name,
+                o.map_or(String::new(), |o| o.to_string())
+            );
+        }
+        let _ = writeln!(md);
+    }
+    write(dir, "orders.csv", &order_csv)?;
+
+    // 2. Stability.
+    let _ = writeln!(md, "\n## Stability on the stiff chain\n");
+    let _ = writeln!(
+        md,
+        "chain of {} particles (m = 1e-3 kg, kd = 10 N·s/m); green: 2000 steps stay finite and every speed below 100 m/s; red: not. \
+         Black: the theoretical limit `h*(ks)` of the fastest mode, `ω_max = 2√(ks/m) sin((2n−1)π/(4n+2))` (see `report::stability`). \
+         Adaptive methods are not mapped: their controller keeps the step inside the stability region (at the cost of evaluations).\n",
+        config.chain
+    );
+    let mut stab_csv = String::from("integrator,ks,dt,stable,theoretical_limit_dt\n");
+    for name in fixed_methods() {
+        let mut cells = Vec::new();
+        for &ks in &config.ks {
+            let limit = stability::limit(name, config.chain, ks);
+            let mut row = Vec::new();
+            for &dt in &config.dts {
+                let st = stability::stable(name, config.chain, ks, dt);
+                let _ = writeln!(
+                    stab_csv,
+                    "{name},{ks},{dt},{},{}",
+                    st.map_or("".into(), |b| b.to_string()),
+                    limit.map_or(String::new(), |l| l.to_string())
+                );
+                row.push(st);
+                if let Some(b) = &bar {
+                    b.inc(1);
+                }
+            }
+            cells.push(row);
+        }
+        let fine_ks = logspace(config.ks[0], config.ks[config.ks.len() - 1], 8);
+        let limit: Vec<(f64, f64)> = fine_ks
+            .iter()
+            .filter_map(|&ks| Some((stability::limit(name, config.chain, ks)?, ks)))
+            .collect();
+        let file = format!("stability-{name}.svg");
+        plot::stability_map(
+            &dir.join(&file),
+            &StabilityMap {
+                title: format!("{name} on the stiff chain"),
+                xs: config.dts.clone(),
+                ys: config.ks.clone(),
+                cells,
+                limit,
+                x_label: "dt (s)".into(),
+                y_label: "ks (N/m)".into(),
+            },
+        )?;
+        let _ = writeln!(md, "![]({file})");
+    }
+    write(dir, "stability.csv", &stab_csv)?;
+    let _ = writeln!(
+        md,
+        "\n### Extreme scenes\n\nNot in this build: the extreme scenes of the implicit-integrator issue (`sim::scenes::stiff`) have not landed yet, so there is no survival table.\n"
+    );
+
+    // 3. What a scene leaves out.
+    let _ = writeln!(md, "## What a scene leaves out\n");
+    let _ = writeln!(
+        md,
+        "Each example scene runs only the passes it needs. Cost of a step (µs, median of {} runs of {} steps) as loaded, with a collision pass it does not need (a plane far away and the collision stepper), and with the force Jacobians (second derivatives) assembled every step as an implicit integrator would. \
+         The spatial grid is not in this build (no pair interactions yet).\n",
+        config.cost_steps.1, config.cost_steps.0
+    );
+    let _ = writeln!(
+        md,
+        "| scene | force groups | collisions | second derivatives | µs/step as loaded | + collision pass | + Jacobians |\n|---|---|---|---|---|---|---|"
+    );
+    let mut cost_csv = String::from("scene,us_per_step,us_with_collisions,us_with_jacobians\n");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(scenes_dir)
+        .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
+        .unwrap_or_default();
+    files.retain(|f| f.extension().is_some_and(|x| x == "ron"));
+    files.sort();
+    for f in files {
+        let loaded = crate::scene::load(&f).map_err(|e| e.to_string())?;
+        let row = leaves_out::measure(&loaded, config.cost_steps.0, config.cost_steps.1);
+        let get = |k: &str| {
+            row.passes
+                .iter()
+                .find(|(p, _)| p == k)
+                .map_or(String::new(), |(_, v)| v.clone())
+        };
+        let ratio = |v: f64| format!("{v:.1} (×{:.2})", v / row.base_us);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {:.1} | {} | {} |",
+            row.scene,
+            get("force groups"),
+            get("collisions"),
+            get("second derivatives"),
+            row.base_us,
+            row.with_collisions_us.map_or("(needed)".into(), ratio),
+            ratio(row.with_jacobians_us)
+        );
+        let _ = writeln!(
+            cost_csv,
+            "{},{},{},{}",
+            row.scene,
+            row.base_us,
+            row.with_collisions_us
+                .map_or(String::new(), |v| v.to_string()),
+            row.with_jacobians_us
+        );
+    }
+    write(dir, "leaves-out.csv", &cost_csv)?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let _ = writeln!(
+        md,
+        "\nReport computed in {:.1} s.",
+        started.elapsed().as_secs_f64()
+    );
+    write(dir, "report.md", &md)
+}
