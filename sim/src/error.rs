@@ -112,6 +112,78 @@ pub enum SimError {
         /// Number of planes in the system.
         len: usize,
     },
+    // ----- implicit integration and blow-up detection (issue 6) -----
+    /// A guarded step blew up ([`Guarded`](crate::integrate::Guarded)): its
+    /// state became non-finite or its energy grew past the user's bound.
+    /// The step is refused and the system keeps its last good state.
+    #[error("{integrator}: step from t = {time} refused, {cause} (worst particle {particle})")]
+    BlowUp {
+        /// The guarded integrator's name.
+        integrator: &'static str,
+        /// The time at the start of the refused step (s).
+        time: f64,
+        /// The worst particle: the one whose energy grew most in the
+        /// refused step (non-finite: in the last accepted step).
+        particle: usize,
+        /// What was detected.
+        cause: BlowUpCause,
+    },
+    /// The linear solve of an implicit step did not reach its tolerance.
+    #[error("{integrator}: linear solve at t = {time} stopped after {iterations} iterations with relative residual {residual:e}")]
+    LinearSolve {
+        /// The integrator's name.
+        integrator: &'static str,
+        /// The time at the start of the step (s).
+        time: f64,
+        /// Iterations done.
+        iterations: usize,
+        /// Relative residual reached (non-finite on breakdown).
+        residual: f64,
+    },
+    /// The Newton iteration of an implicit step did not converge.
+    #[error("{integrator}: Newton iteration at t = {time} did not converge in {iterations} iterations (last relative update {update:e})")]
+    NewtonDivergence {
+        /// The integrator's name.
+        integrator: &'static str,
+        /// The time at the start of the step (s).
+        time: f64,
+        /// Iterations done.
+        iterations: usize,
+        /// The last relative update `|δ| / |Δv|`.
+        update: f64,
+    },
+}
+
+/// What blow-up detection found (see [`SimError::BlowUp`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BlowUpCause {
+    /// The state became non-finite.
+    NonFinite,
+    /// The total energy grew past `reference + bound`.
+    EnergyGrowth {
+        /// The energy the step would have reached (J).
+        energy: f64,
+        /// The energy at the start of the guarded run (J).
+        reference: f64,
+        /// The allowed growth (J).
+        bound: f64,
+    },
+}
+
+impl std::fmt::Display for BlowUpCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NonFinite => write!(f, "the state became non-finite"),
+            Self::EnergyGrowth {
+                energy,
+                reference,
+                bound,
+            } => write!(
+                f,
+                "energy {energy} J grew past {reference} J + bound {bound} J"
+            ),
+        }
+    }
 }
 
 /// Require a finite value.

@@ -21,6 +21,7 @@ mod energy;
 pub(crate) mod error;
 pub mod force;
 pub mod integrate;
+pub mod linalg;
 mod layout;
 pub mod parallel;
 pub mod scenes;

@@ -12,10 +12,17 @@
 //! ∂fᵢ/∂vⱼ = −kd Σ_k J_ki J_kjᵀ
 //! ```
 //!
-//! [`Stiffness::Definite`] keeps `−ks Σ_k J_ki J_kjᵀ` (negative semi-definite
-//! by construction) plus the `s_k H_kij` terms only where `s_k H_k` is
-//! negative semi-definite, judged per component from the diagonal blocks;
-//! the non-symmetric damping term `kd J ∂Ċ/∂x` is dropped.
+//! [`Stiffness::Definite`] drops the non-symmetric damping term
+//! `kd J ∂Ċ/∂x` and replaces the symmetric rest, the force's whole
+//! `3N × 3N` stiffness block `K = Σ_k (−ks J_kᵀ J_k + s_k H_k)`, by its
+//! projection onto the negative semi-definite matrices: with the
+//! eigen-decomposition `K = Q Λ Qᵀ` (nalgebra `SymmetricEigen`),
+//! `K̃ = Q min(Λ, 0) Qᵀ`, the nearest negative semi-definite matrix in the
+//! Frobenius norm (Higham 1988; the per-element projection of Teran et al.
+//! 2005). A block that is already semi-definite is kept exactly; the
+//! `−ks JᵀJ` part is never lost, as a per-term test on `s_k H_k` would do.
+//! (Issue 6: this replaced a heuristic that kept `s_k H_k` when its
+//! diagonal entries were non-positive, which does not prove definiteness.)
 
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
 use crate::constraint::Constraint;
@@ -104,36 +111,61 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
     fn add_jacobians(&self, ctx: &ForceContext, mode: Stiffness, sink: &mut dyn JacobianSink) {
         let (x, v) = self.gather(ctx);
         let (e, h) = self.constraint.eval_second(&x, &v, ctx.t);
-        let mut keep_h = [true; D];
         let mut s = [0.0; D];
         for k in 0..D {
             s[k] = -self.ks * e.c[k] - self.kd * e.cdot[k];
-            if mode == Stiffness::Definite {
-                // s_k H_k must be negative semi-definite to keep the implicit
-                // system positive definite; a positive diagonal entry proves it
-                // is not, and then the term is dropped.
-                keep_h[k] = (0..N).all(|i| {
-                    let m = h.hess[k][i][i] * s[k];
-                    m.diagonal().iter().all(|&d| d <= 0.0)
-                });
-            }
         }
-        for i in 0..N {
-            for j in 0..N {
-                let mut kx = Matrix3::zeros();
-                let mut kv = Matrix3::zeros();
-                for k in 0..D {
-                    let ji = e.jac[k][i];
-                    kx -= ji * e.jac[k][j].transpose() * self.ks;
-                    kv -= ji * e.jac[k][j].transpose() * self.kd;
-                    if mode == Stiffness::Exact {
-                        kx -= ji * h.dcdot_dx[k][j].transpose() * self.kd;
-                    }
-                    if keep_h[k] {
-                        kx += h.hess[k][i][j] * s[k];
+        // Block (i, j) of ∂f/∂x and ∂f/∂v.
+        let block = |i: usize, j: usize| {
+            let mut kx = Matrix3::zeros();
+            let mut kv = Matrix3::zeros();
+            for k in 0..D {
+                let ji = e.jac[k][i];
+                kx -= ji * e.jac[k][j].transpose() * self.ks;
+                kv -= ji * e.jac[k][j].transpose() * self.kd;
+                if mode == Stiffness::Exact {
+                    kx -= ji * h.dcdot_dx[k][j].transpose() * self.kd;
+                }
+                kx += h.hess[k][i][j] * s[k];
+            }
+            (kx, kv)
+        };
+        match mode {
+            Stiffness::Exact => {
+                for i in 0..N {
+                    for j in 0..N {
+                        let (kx, kv) = block(i, j);
+                        sink.add_block(self.particles[i], self.particles[j], &kx, &kv);
                     }
                 }
-                sink.add_block(self.particles[i], self.particles[j], &kx, &kv);
+            }
+            Stiffness::Definite => {
+                // Project the symmetric 3N × 3N stiffness onto its negative
+                // semi-definite part: K̃ = Q min(Λ, 0) Qᵀ.
+                let mut k = nalgebra::DMatrix::<f64>::zeros(3 * N, 3 * N);
+                let mut kvs = Vec::with_capacity(N * N);
+                for i in 0..N {
+                    for j in 0..N {
+                        let (kx, kv) = block(i, j);
+                        k.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(&kx);
+                        kvs.push(kv);
+                    }
+                }
+                let k = (&k + k.transpose()) * 0.5;
+                let projected = if k.iter().all(|e| e.is_finite()) {
+                    let mut eig = nalgebra::SymmetricEigen::new(k);
+                    eig.eigenvalues.apply(|l| *l = l.min(0.0));
+                    eig.recompose()
+                } else {
+                    k // non-finite: passed on, the solve refuses it
+                };
+                for i in 0..N {
+                    for j in 0..N {
+                        let kx: Matrix3<f64> =
+                            projected.fixed_view::<3, 3>(3 * i, 3 * j).into_owned();
+                        sink.add_block(self.particles[i], self.particles[j], &kx, &kvs[i * N + j]);
+                    }
+                }
             }
         }
     }

@@ -6,3 +6,4 @@
 
 pub mod cloth;
 pub mod oscillator;
+pub mod stiff;
