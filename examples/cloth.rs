@@ -11,6 +11,7 @@
 use clap::Parser;
 use phasespace::prelude::*;
 use phasespace::scenes::cloth::{self, Cloth};
+use phasespace::sim::Threads;
 use std::time::Instant;
 
 /// Simulate the hanging cloth of shared/scenes §1.
@@ -25,6 +26,11 @@ struct Args {
     /// Integrator name (one of: euler, midpoint, rk4, symplectic-euler, verlet, …).
     #[arg(long, default_value = "symplectic-euler")]
     integrator: String,
+    /// Threads of the force evaluation: 1 for the calling thread only (the
+    /// single-thread figure of the benchmark), 0 for all cores. The result
+    /// is the same bits for every count.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
 }
 
 fn main() {
@@ -47,6 +53,11 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
 
     let setup = Instant::now();
     let mut sys = scene.system();
+    sys.set_threads(match args.threads {
+        0 => Threads::Current,
+        1 => Threads::Single,
+        n => Threads::Count(n),
+    })?;
     let mut warm = sys.clone();
     integrator.step(&mut warm, cloth::DT)?;
     let compile_s = setup.elapsed().as_secs_f64();
@@ -66,6 +77,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         scene.spring_count()
     );
     println!("integrator: {}", integrator.name());
+    println!("threads: {:?}", sys.threads());
     println!("steps: {}", args.steps);
     println!("force evaluations: {}", sys.evaluations());
     println!("compile_s: {compile_s:.6}");

@@ -145,9 +145,29 @@ impl std::fmt::Debug for Executor {
 }
 
 impl Executor {
+    /// Build the pool of a [`Threads::Count`] setting now (otherwise on
+    /// first use), so that clones of the executor share it.
+    pub fn prepare(&mut self, threads: Threads) {
+        #[cfg(feature = "parallel")]
+        if let Threads::Count(n) = threads {
+            if n > 1 && self.pool.as_ref().map(|(k, _)| *k) != Some(n) {
+                self.pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .ok()
+                    .map(|p| (n, std::sync::Arc::new(p)));
+            }
+        }
+        #[cfg(not(feature = "parallel"))]
+        let _ = threads;
+    }
+
     /// Run `job(par)` under `threads`, with `par` parallel when the setting
     /// allows more than one thread and the work (`len` units) is at least
     /// `min`. The job must compute the same result either way.
+    ///
+    /// A parallel job always runs on a worker of its pool (entered once
+    /// here), so that the fork–join regions inside it are cheap.
     pub fn run<R: Send>(
         &mut self,
         threads: Threads,
@@ -160,16 +180,15 @@ impl Executor {
         {
             match threads {
                 Threads::Single => job(Par::SEQUENTIAL),
-                Threads::Current => job(Par::new(wanted && rayon::current_num_threads() > 1)),
+                Threads::Current if !wanted || rayon::current_num_threads() <= 1 => {
+                    job(Par::SEQUENTIAL)
+                }
+                Threads::Current if rayon::current_thread_index().is_some() => job(Par::new(true)),
+                // Enter the global pool once for the whole job.
+                Threads::Current => rayon::scope(|_| job(Par::new(true))),
                 Threads::Count(n) if n <= 1 || !wanted => job(Par::SEQUENTIAL),
-                Threads::Count(n) => {
-                    if self.pool.as_ref().map(|(k, _)| *k) != Some(n) {
-                        self.pool = rayon::ThreadPoolBuilder::new()
-                            .num_threads(n)
-                            .build()
-                            .ok()
-                            .map(|p| (n, std::sync::Arc::new(p)));
-                    }
+                Threads::Count(_) => {
+                    self.prepare(threads);
                     match &self.pool {
                         // Already inside this pool: no need to re-enter.
                         Some((_, pool)) if pool.current_thread_index().is_some() => {
@@ -264,12 +283,42 @@ pub fn for_chunks<T: Send, const K: usize>(
     rec(par, 0..blocks, chunk, out, body);
 }
 
+/// [`for_chunks`] whose body also reports a condition (for example "every
+/// value written is finite"); returns whether it held for every block.
+/// Exact: the answer does not depend on the order of the blocks.
+pub fn for_chunks_all<T: Send, const K: usize>(
+    par: Par,
+    out: [&mut [T]; K],
+    chunk: usize,
+    body: &(impl Fn(usize, [&mut [T]; K]) -> bool + Sync),
+) -> bool {
+    let ok = std::sync::atomic::AtomicBool::new(true);
+    for_chunks(par, out, chunk, &|base, parts| {
+        if !body(base, parts) {
+            ok.store(false, std::sync::atomic::Ordering::Relaxed);
+        }
+    });
+    ok.into_inner()
+}
+
 /// Whether `pred(range)` holds for every block `range` of `chunk` indices
 /// of `0..len`, blocks in parallel when `par` is. Exact: the answer does
 /// not depend on the order of the blocks.
-pub fn all_chunks(par: Par, len: usize, chunk: usize, pred: &(impl Fn(Range<usize>) -> bool + Sync)) -> bool {
+pub fn all_chunks(
+    par: Par,
+    len: usize,
+    chunk: usize,
+    pred: &(impl Fn(Range<usize>) -> bool + Sync),
+) -> bool {
     let chunk = chunk.max(1);
-    fn rec(par: Par, lo: usize, hi: usize, chunk: usize, len: usize, pred: &(impl Fn(Range<usize>) -> bool + Sync)) -> bool {
+    fn rec(
+        par: Par,
+        lo: usize,
+        hi: usize,
+        chunk: usize,
+        len: usize,
+        pred: &(impl Fn(Range<usize>) -> bool + Sync),
+    ) -> bool {
         if hi - lo <= 1 || !par.is_parallel() {
             return (lo..hi).all(|b| pred(b * chunk..((b + 1) * chunk).min(len)));
         }
@@ -398,7 +447,11 @@ impl SlabSchedule {
         let w = self.width;
         for colour in 0..2 {
             // Slabs colour, colour + 2, …; slab k's window is [k w, (k + 2) w).
-            let tiles = if colour == 0 { slabs.div_ceil(2) } else { slabs / 2 };
+            let tiles = if colour == 0 {
+                slabs.div_ceil(2)
+            } else {
+                slabs / 2
+            };
             let reborrow: [&mut [T]; K] = out.each_mut().map(|o| &mut **o);
             let skip = (colour * w).min(self.len);
             let (_, windows) = split(reborrow, skip);
@@ -507,15 +560,22 @@ mod tests {
     fn for_chunks_covers_every_element_once() {
         let mut a = vec![0usize; 1003];
         let mut b = vec![0usize; 1003];
-        for_chunks(Par::new(true), [&mut a[..], &mut b[..]], 64, &|base, [a, b]| {
-            for (k, (a, b)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
-                *a += base + k;
-                *b += 1;
-            }
-        });
+        for_chunks(
+            Par::new(true),
+            [&mut a[..], &mut b[..]],
+            64,
+            &|base, [a, b]| {
+                for (k, (a, b)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
+                    *a += base + k;
+                    *b += 1;
+                }
+            },
+        );
         assert!(a.iter().enumerate().all(|(i, &x)| x == i));
         assert!(b.iter().all(|&x| x == 1));
-        let ok = all_chunks(Par::new(true), 1003, 64, &|r| r.end <= 1003 && !r.is_empty());
+        let ok = all_chunks(Par::new(true), 1003, 64, &|r| {
+            r.end <= 1003 && !r.is_empty()
+        });
         assert!(ok);
         assert!(!all_chunks(Par::new(true), 1003, 64, &|r| !r.contains(&700)));
     }

@@ -321,6 +321,22 @@ impl ParticleSystem {
         self.threads
     }
 
+    /// Run `job(self, par)` under the system's thread setting (one entry
+    /// into the thread pool for the whole job, for example a whole
+    /// integrator step), with [`parallel::current`] returning `par` inside.
+    /// Force evaluations inside run on the same pool.
+    pub(crate) fn with_threads<R: Send>(
+        &mut self,
+        job: impl FnOnce(&mut Self, Par) -> R + Send,
+    ) -> R {
+        self.executor.prepare(self.threads);
+        let mut executor = self.executor.clone();
+        let (threads, len) = (self.threads, self.len());
+        executor.run(threads, len, PARALLEL_MIN_PARTICLES, |par| {
+            parallel::scoped(par, || job(self, par))
+        })
+    }
+
     /// Run `job(par)` under the system's thread setting, with
     /// [`parallel::current`] returning `par` inside it, so that force
     /// groups and integrator passes may split their work.
@@ -527,9 +543,26 @@ impl ParticleSystem {
         t: f64,
         integrator: &'static str,
     ) -> Result<(), SimError> {
-        let bad = self.sx.iter().zip(&self.sv).position(|(x, v)| {
-            !(x.iter().all(|e| e.is_finite()) && v.iter().all(|e| e.is_finite()))
-        });
+        let finite = all_finite(flat(&self.sx)) && all_finite(flat(&self.sv));
+        self.commit_stage_checked(t, integrator, finite)
+    }
+
+    /// [`commit_stage`](Self::commit_stage) for an integrator that checked
+    /// while writing the stage buffers whether they are all finite (a
+    /// pass fewer); `finite = false` finds the first bad particle.
+    pub(crate) fn commit_stage_checked(
+        &mut self,
+        t: f64,
+        integrator: &'static str,
+        finite: bool,
+    ) -> Result<(), SimError> {
+        let bad = if finite {
+            None
+        } else {
+            self.sx.iter().zip(&self.sv).position(|(x, v)| {
+                !(x.iter().all(|e| e.is_finite()) && v.iter().all(|e| e.is_finite()))
+            })
+        };
         if let Some(particle) = bad {
             return Err(SimError::NonFiniteStep {
                 integrator,

@@ -26,6 +26,7 @@
 
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
 use crate::constraint::Constraint;
+use crate::parallel::{self, SlabSchedule};
 use crate::{error, SimError, Vec3};
 use nalgebra::Matrix3;
 
@@ -66,8 +67,39 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
     }
 }
 
+/// The thread schedule of an energy-force group (see [`crate::parallel`]):
+/// forces go to slabs by the particles they touch, so that the group adds
+/// its forces on any number of threads with the same bits.
+#[derive(Debug, Default)]
+pub struct EnergyCache {
+    /// Built for the particle count it holds; rebuilt when it changes.
+    schedule: Option<SlabSchedule>,
+}
+
+/// Narrowest slab of the thread schedule (particles).
+const MIN_SLAB: usize = 64;
+
+/// Groups smaller than this run on the calling thread (same result).
+const PARALLEL_MIN_FORCES: usize = 1024;
+
+impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
+    /// Add this force into a window of the accumulators that starts at
+    /// particle `base`.
+    #[inline(always)]
+    fn add_into(&self, ctx: &ForceContext, f: &mut [Vec3], base: usize) {
+        let (x, v) = self.gather(ctx);
+        let e = self.constraint.eval(&x, &v, ctx.t);
+        for k in 0..D {
+            let s = -self.ks * e.c[k] - self.kd * e.cdot[k];
+            for (i, &p) in self.particles.iter().enumerate() {
+                f[p - base] += e.jac[k][i] * s;
+            }
+        }
+    }
+}
+
 impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<C, N, D> {
-    type Cache = ();
+    type Cache = EnergyCache;
 
     fn kind(&self) -> &'static str {
         C::NAME
@@ -88,14 +120,37 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
 
     #[inline]
     fn apply(&self, ctx: &ForceContext, f: &mut [Vec3]) {
-        let (x, v) = self.gather(ctx);
-        let e = self.constraint.eval(&x, &v, ctx.t);
-        for k in 0..D {
-            let s = -self.ks * e.c[k] - self.kd * e.cdot[k];
-            for (i, &p) in self.particles.iter().enumerate() {
-                f[p] += e.jac[k][i] * s;
-            }
+        self.add_into(ctx, f, 0);
+    }
+
+    fn prepare(_forces: &[Self], cache: &mut EnergyCache) {
+        cache.schedule = None;
+    }
+
+    /// The group on a [`SlabSchedule`]: in parallel when
+    /// [`parallel::current`] allows, with the same bits on any number of
+    /// threads. Each force is [`apply`](Force::apply)'s arithmetic; only the
+    /// order in which a particle receives its terms is the schedule's.
+    fn apply_all(forces: &[Self], cache: &mut EnergyCache, ctx: &ForceContext, f: &mut [Vec3]) {
+        let n = ctx.x.len();
+        if cache.schedule.as_ref().map(SlabSchedule::len) != Some(n) {
+            let spans: Vec<_> = forces
+                .iter()
+                .map(|force| {
+                    let lo = force.particles.iter().copied().min().unwrap_or(0);
+                    let hi = force.particles.iter().copied().max().map_or(0, |p| p + 1);
+                    lo..hi
+                })
+                .collect();
+            cache.schedule = Some(SlabSchedule::new(n, &spans, MIN_SLAB));
         }
+        let schedule = cache.schedule.as_ref().expect("built above");
+        let par = parallel::current().at_least(forces.len(), PARALLEL_MIN_FORCES);
+        schedule.run(par, [f], &|items, base, [f]| {
+            for &i in items {
+                forces[i as usize].add_into(ctx, f, base);
+            }
+        });
     }
 
     fn potential_kind(&self) -> PotentialKind {

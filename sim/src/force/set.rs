@@ -5,7 +5,8 @@
 //! members is monomorphized for the type, so scenes assembled at run time
 //! (scene files, the viewer) run at the speed of statically typed code.
 
-use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
+use super::{Drag, Force, ForceContext, Gravity, JacobianSink, PotentialKind, Stiffness};
+use crate::layout::{flat, flat_mut};
 use crate::parallel::{self, Par};
 use crate::Vec3;
 use std::any::Any;
@@ -13,6 +14,39 @@ use std::any::Any;
 /// Particles per block of the per-particle passes (zeroing), when split
 /// over threads.
 const BLOCK: usize = 2048;
+
+/// `fᵢ = Σ_g mᵢ g − Σ_d k_d vᵢ` over one block of particles (0 without
+/// gravity and drag), on the flat coordinate views so that the loop
+/// vectorises.
+#[inline]
+fn init_uniform(gravity: &[Gravity], drag: &[Drag], mass: &[f64], v: &[Vec3], f: &mut [Vec3]) {
+    let f = flat_mut(f);
+    match (gravity, drag) {
+        ([], []) => f.fill(0.0),
+        ([g], [d]) => {
+            let (g, k) = ([g.g.x, g.g.y, g.g.z], d.k);
+            for ((f, v), m) in f.chunks_exact_mut(3).zip(flat(v).chunks_exact(3)).zip(mass) {
+                for c in 0..3 {
+                    f[c] = (0.0 + g[c] * m) - v[c] * k;
+                }
+            }
+        }
+        _ => {
+            for ((f, v), m) in f.chunks_exact_mut(3).zip(flat(v).chunks_exact(3)).zip(mass) {
+                for c in 0..3 {
+                    let mut acc = 0.0;
+                    for g in gravity {
+                        acc += g.g[c] * m;
+                    }
+                    for d in drag {
+                        acc -= v[c] * d.k;
+                    }
+                    f[c] = acc;
+                }
+            }
+        }
+    }
+}
 use std::marker::PhantomData;
 
 /// Identifies one force inside a [`ForceSet`], typed by the force's type.
@@ -271,13 +305,28 @@ impl ForceSet {
     /// parallel the groups may split their work over the current rayon
     /// pool ([`parallel::current`] returns `par` inside); the result is the
     /// same bits either way.
+    ///
+    /// The uniform forces on every particle, [`Gravity`] and [`Drag`], are
+    /// not a pass of their own: their groups initialise the accumulators,
+    /// `fᵢ = Σ_g mᵢ g − Σ_d k_d vᵢ` (each term in the order the forces were
+    /// added), in the pass that would otherwise only zero them. The other
+    /// groups then add their forces.
     pub fn apply(&mut self, par: Par, ctx: &ForceContext, f: &mut [Vec3]) {
+        let gravity = self.of_type::<Gravity>();
+        let drag = self.of_type::<Drag>();
         parallel::scoped(par, || {
-            parallel::for_chunks(par.at_least(f.len(), 2 * BLOCK), [f], BLOCK, &|_, [f]| {
-                f.fill(Vec3::zeros())
+            let par = par.at_least(f.len(), 2 * BLOCK);
+            parallel::for_chunks(par, [&mut *f], BLOCK, &|base, [f]| {
+                let end = base + f.len();
+                init_uniform(gravity, drag, &ctx.mass[base..end], &ctx.v[base..end], f);
             });
+        });
+        parallel::scoped(par, || {
             for g in &mut self.groups {
-                g.apply(ctx, f);
+                let any = g.as_any();
+                if !(any.is::<Group<Gravity>>() || any.is::<Group<Drag>>()) {
+                    g.apply(ctx, f);
+                }
             }
         })
     }

@@ -20,6 +20,14 @@
 //!   contiguous updates. Within a chunk the `a` indices are distinct and so
 //!   are the `b` indices; the updates run one after the other, so they are
 //!   correct even when the two ranges overlap.
+//! * **Threads.** The pieces (or, for the scalar loop, the springs) are
+//!   put on a [`SlabSchedule`]: slabs of particles at least as wide as
+//!   any piece's span, even slabs in parallel, then odd slabs, then the
+//!   few wider pieces on one thread. The transposition and the add-back
+//!   are maps over fixed blocks of particles. Every accumulator receives
+//!   its terms in an order fixed by the schedule, which depends on the
+//!   springs only, so the forces are the same bits on any number of
+//!   threads (see [`crate::parallel`]).
 //! * **Inverse length.** On AVX-512, `1/|l|` comes from the hardware
 //!   estimate `rsqrt14` refined by two Newton steps
 //!   `y ← y (3 − |l|² y²)/2` (relative error `2⁻¹⁴ → 2⁻²⁸ → ≈ 2⁻⁵³`),
@@ -31,6 +39,7 @@
 
 use super::DampedSpring;
 use crate::force::ForceContext;
+use crate::parallel::{self, Par, SlabSchedule};
 use crate::Vec3;
 
 /// A stretch of `len` springs with `a = a0 + k`, `b = b0 + k` and the same
@@ -45,6 +54,13 @@ struct Run {
     kd: f64,
 }
 
+impl Run {
+    /// The particles the run writes to.
+    fn span(&self) -> std::ops::Range<usize> {
+        self.a0.min(self.b0)..self.a0.max(self.b0) + self.len
+    }
+}
+
 /// Runs shorter than this on average are not worth the layout change.
 const MIN_MEAN_RUN: usize = 8;
 
@@ -55,6 +71,13 @@ const PIECE: usize = 64;
 /// Springs per chunk: one AVX-512 register of `f64`.
 const LANES: usize = 8;
 
+/// Particles per block of the per-particle passes (transposition, add-back)
+/// when they are split over threads.
+const BLOCK: usize = 1024;
+
+/// Narrowest slab of the thread schedule (particles).
+const MIN_SLAB: usize = 64;
+
 /// The spring group's derived layout and its buffers.
 #[derive(Debug, Default)]
 pub struct SpringCache {
@@ -63,12 +86,16 @@ pub struct SpringCache {
     /// `[x, y, z, vx, vy, vz, fx, fy, fz]`.
     soa: [Vec<f64>; 9],
     batched: bool,
+    /// Which pieces (batched) or springs (scalar) run together on one
+    /// thread, for the particle count the schedule was built for.
+    schedule: Option<SlabSchedule>,
 }
 
 impl SpringCache {
     /// Derive the runs from the group.
     pub fn prepare(&mut self, springs: &[DampedSpring]) {
         self.runs.clear();
+        self.schedule = None;
         let mut k = 0;
         while k < springs.len() {
             let first = springs[k];
@@ -122,31 +149,118 @@ impl SpringCache {
         self.runs = pieces;
     }
 
-    /// Add the forces of every spring of the group into `f`.
+    /// The thread schedule for `n` particles, built on first use.
+    fn schedule(&mut self, springs: &[DampedSpring], n: usize) -> &SlabSchedule {
+        if self.schedule.as_ref().map(SlabSchedule::len) != Some(n) {
+            let spans: Vec<_> = if self.batched {
+                self.runs.iter().map(Run::span).collect()
+            } else {
+                springs
+                    .iter()
+                    .map(|s| {
+                        let [a, b] = s.particles;
+                        a.min(b)..a.max(b) + 1
+                    })
+                    .collect()
+            };
+            self.schedule = Some(SlabSchedule::new(n, &spans, MIN_SLAB));
+        }
+        self.schedule.as_ref().expect("just built")
+    }
+
+    /// Add the forces of every spring of the group into `f`, splitting the
+    /// work over threads as [`parallel::current`] allows (bit-identical
+    /// results either way).
     pub fn apply(&mut self, springs: &[DampedSpring], ctx: &ForceContext, f: &mut [Vec3]) {
+        let n = ctx.x.len();
+        let par = parallel::current();
         if !self.batched {
-            for s in springs {
-                let [a, b] = s.particles;
-                let fa = s.force_on_a(&ctx.x[a], &ctx.x[b], &ctx.v[a], &ctx.v[b]);
-                f[a] += fa;
-                f[b] -= fa;
-            }
+            let schedule = self.schedule(springs, n);
+            schedule.run(par, [f], &|items, base, [f]| {
+                for &i in items {
+                    let s = &springs[i as usize];
+                    let [a, b] = s.particles;
+                    let fa = s.force_on_a(&ctx.x[a], &ctx.x[b], &ctx.v[a], &ctx.v[b]);
+                    f[a - base] += fa;
+                    f[b - base] -= fa;
+                }
+            });
             return;
         }
+        self.schedule(springs, n);
         // Padding of one chunk past the end lets a run's tail be computed
         // as a full chunk.
-        let n = ctx.x.len();
         for buf in &mut self.soa {
             buf.resize(n + LANES, 0.0);
         }
-        dispatch(&self.runs, ctx, &mut self.soa, f);
+        let Self {
+            runs,
+            soa,
+            schedule,
+            ..
+        } = self;
+        let schedule = schedule.as_ref().expect("built above");
+        evaluate(par, runs, schedule, ctx, soa, f);
     }
+}
+
+/// The whole batched evaluation: transpose (and zero the SoA
+/// accumulators), every piece on the thread schedule, add back into `f`.
+fn evaluate(
+    par: Par,
+    runs: &[Run],
+    schedule: &SlabSchedule,
+    ctx: &ForceContext,
+    soa: &mut [Vec<f64>; 9],
+    f: &mut [Vec3],
+) {
+    let n = ctx.x.len();
+    let par = par.at_least(n, 2 * BLOCK);
+    {
+        let bufs = soa.each_mut().map(|b| &mut b[..n]);
+        parallel::for_chunks(
+            par,
+            bufs,
+            BLOCK,
+            &|base, [px, py, pz, vx, vy, vz, fx, fy, fz]| {
+                let len = px.len();
+                transpose(&ctx.x[base..base + len], [px, py, pz]);
+                transpose(&ctx.v[base..base + len], [vx, vy, vz]);
+                fx.fill(0.0);
+                fy.fill(0.0);
+                fz.fill(0.0);
+            },
+        );
+    }
+    let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa;
+    let state = State {
+        x: [px, py, pz],
+        v: [vx, vy, vz],
+    };
+    schedule.run(
+        par,
+        [&mut fx[..n], &mut fy[..n], &mut fz[..n]],
+        &|items, base, out| tile(runs, items, &state, base, out),
+    );
+    let (fx, fy, fz) = (&fx[..n], &fy[..n], &fz[..n]);
+    parallel::for_chunks(par, [f], BLOCK, &|base, [f]| {
+        let len = f.len();
+        let (fx, fy, fz) = (
+            &fx[base..base + len],
+            &fy[base..base + len],
+            &fz[base..base + len],
+        );
+        for (fi, ((fx, fy), fz)) in f.iter_mut().zip(fx.iter().zip(fy).zip(fz)) {
+            fi.x += fx;
+            fi.y += fy;
+            fi.z += fz;
+        }
+    });
 }
 
 /// Copy vectors into three coordinate arrays.
 #[inline(always)]
 fn transpose(v: &[Vec3], [x, y, z]: [&mut [f64]; 3]) {
-    // (The buffers are longer than `v` by the padding, which stays zero.)
     for (((v, x), y), z) in v
         .iter()
         .zip(x.iter_mut())
@@ -159,39 +273,14 @@ fn transpose(v: &[Vec3], [x, y, z]: [&mut [f64]; 3]) {
     }
 }
 
-/// The whole batched evaluation: transpose, every run, add back into `f`.
-#[inline(always)]
-fn evaluate<S: InvSqrt>(runs: &[Run], ctx: &ForceContext, soa: &mut [Vec<f64>; 9], f: &mut [Vec3]) {
-    let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa;
-    let n = ctx.x.len();
-    let [px, py, pz, vx, vy, vz] = [px, py, pz, vx, vy, vz].map(|b| &mut b[..]);
-    let (fx, fy, fz) = (&mut fx[..n], &mut fy[..n], &mut fz[..n]);
-    transpose(ctx.x, [px, py, pz]);
-    transpose(ctx.v, [vx, vy, vz]);
-    fx.fill(0.0);
-    fy.fill(0.0);
-    fz.fill(0.0);
-    let state = State {
-        x: [px, py, pz],
-        v: [vx, vy, vz],
-    };
-    let mut out = [fx, fy, fz];
-    all_runs::<S>(runs, &state, &mut out);
-    let [fx, fy, fz] = out;
-    for (fi, ((fx, fy), fz)) in f.iter_mut().zip(fx.iter().zip(fy.iter()).zip(fz.iter())) {
-        fi.x += fx;
-        fi.y += fy;
-        fi.z += fz;
-    }
-}
-
-/// Positions and velocities as coordinate arrays.
+/// Positions and velocities as coordinate arrays (padded by [`LANES`]).
 struct State<'a> {
     x: [&'a [f64]; 3],
     v: [&'a [f64]; 3],
 }
 
-/// Force accumulators as coordinate arrays.
+/// A window of the force accumulators as coordinate arrays, starting at
+/// particle `base`.
 type Out<'a> = [&'a mut [f64]; 3];
 
 /// How a chunk computes `1/√q` for its lanes.
@@ -221,7 +310,7 @@ impl InvSqrt for Estimate {
             return Exact::inv_sqrt(q);
         }
         let mut y = [0.0; W];
-        // SAFETY: only called from `evaluate_avx512`, which runs only after
+        // SAFETY: only called from `tile_avx512`, which runs only after
         // AVX-512F was detected; the pointers cover exactly 8 numbers.
         unsafe {
             use std::arch::x86_64::{_mm512_loadu_pd, _mm512_rsqrt14_pd, _mm512_storeu_pd};
@@ -239,52 +328,50 @@ impl InvSqrt for Estimate {
     }
 }
 
-/// Run the kernel compiled for the best instruction set this CPU has.
-fn dispatch(runs: &[Run], ctx: &ForceContext, soa: &mut [Vec<f64>; 9], f: &mut [Vec3]) {
+/// The pieces `items` of one slab, with the kernel compiled for the best
+/// instruction set this CPU has.
+fn tile(runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { evaluate_avx512(runs, ctx, soa, f) };
+            return unsafe { tile_avx512(runs, items, st, base, out) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { evaluate_avx2(runs, ctx, soa, f) };
+            return unsafe { tile_avx2(runs, items, st, base, out) };
         }
     }
-    evaluate::<Exact>(runs, ctx, soa, f)
+    pieces::<Exact>(runs, items, st, base, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn evaluate_avx512(
-    runs: &[Run],
-    ctx: &ForceContext,
-    soa: &mut [Vec<f64>; 9],
-    f: &mut [Vec3],
-) {
-    evaluate::<Estimate>(runs, ctx, soa, f)
+unsafe fn tile_avx512(runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
+    pieces::<Estimate>(runs, items, st, base, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn evaluate_avx2(runs: &[Run], ctx: &ForceContext, soa: &mut [Vec<f64>; 9], f: &mut [Vec3]) {
-    evaluate::<Exact>(runs, ctx, soa, f)
+unsafe fn tile_avx2(runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
+    pieces::<Exact>(runs, items, st, base, out)
 }
 
 #[inline(always)]
-fn all_runs<S: InvSqrt>(runs: &[Run], st: &State, out: &mut Out) {
+fn pieces<S: InvSqrt>(runs: &[Run], items: &[u32], st: &State, base: usize, mut out: Out) {
     let mut forces = [[0.0; PIECE]; 3];
-    for run in runs {
+    for &i in items {
+        let run = &runs[i as usize];
         piece::<S>(run, st, &mut forces);
         let len = run.len;
+        let (a, b) = (run.a0 - base, run.b0 - base);
         for (f, s) in out.iter_mut().zip(&forces) {
-            for (fa, s) in f[run.a0..run.a0 + len].iter_mut().zip(&s[..len]) {
+            for (fa, s) in f[a..a + len].iter_mut().zip(&s[..len]) {
                 *fa += s;
             }
         }
         for (f, s) in out.iter_mut().zip(&forces) {
-            for (fb, s) in f[run.b0..run.b0 + len].iter_mut().zip(&s[..len]) {
+            for (fb, s) in f[b..b + len].iter_mut().zip(&s[..len]) {
                 *fb -= s;
             }
         }
@@ -397,7 +484,7 @@ mod tests {
 
     #[test]
     fn the_batched_kernel_matches_the_scalar_law() {
-        for n in [3, 9, 17, 40] {
+        for n in [3, 9, 17, 40, 60] {
             let (x, v, springs) = grid(n);
             let mass = vec![1.0; x.len()];
             let ctx = ForceContext {
@@ -419,6 +506,18 @@ mod tests {
             );
             let mut batched = vec![Vec3::zeros(); x.len()];
             DampedSpring::apply_all(&springs, &mut cache, &ctx, &mut batched);
+            // Split over threads: the same bits.
+            let mut split = vec![Vec3::zeros(); x.len()];
+            parallel::scoped(Par::new(true), || {
+                DampedSpring::apply_all(&springs, &mut cache, &ctx, &mut split)
+            });
+            assert!(
+                batched.iter().zip(&split).all(|(a, b)| a
+                    .iter()
+                    .zip(b.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits())),
+                "n = {n}: threads changed the result"
+            );
             // Per-particle sums of up to ~12 terms of size ≈ 30 N, computed
             // in a different order and with 1/|l| from a Newton-refined
             // estimate: a few ulp of the terms.
