@@ -44,6 +44,7 @@ pub mod prelude {
     pub use phasespace_sim::force::{
         DampedSpring, Drag, EnergyForce, Force, ForceContext, Gravity, MouseSpring, ParticleDrag,
     };
+    pub use phasespace_sim::collide::{Colliding, ContactSettings, Friction, PlaneCollider, Policy};
     pub use phasespace_sim::integrate::*;
     pub use phasespace_sim::{Energy, ParticleSystem, SimError, Vec3};
 }

@@ -116,8 +116,13 @@ fn linear_friction_decelerates_exponentially_as_the_closed_form_predicts() {
         let (x, v) = (sys.positions()[0], sys.velocities()[0]);
         let ex = (x.x - x_exact).abs() / x_exact;
         let ev = (v.x - v_exact).abs() / v_exact;
-        // Global error O(dtᵖ): rate·dt = 3·10⁻³.
-        let bound = match stepper.order() {
+        // Global error O(dtᵖ): rate·dt = 3·10⁻³. The implicit methods get
+        // the contact forces in every evaluation but not in their force
+        // Jacobians, so they treat the friction drag explicitly: first
+        // order.
+        let implicit = matches!(*name, "backward-euler" | "implicit-midpoint");
+        let order = if implicit { 1 } else { stepper.order() };
+        let bound = match order {
             1 => 5e-3,
             2 => 1e-4,
             _ => 1e-9,

@@ -120,10 +120,14 @@ pub struct Colliding<I> {
     max_events: usize,
     planes: Vec<PlaneCollider>,
     settings: ContactSettings,
-    /// State at the start of the step (restored on error).
+    /// State at the start of the step, saved before the first event of a
+    /// step (restored on error).
     y_start: Vec<f64>,
-    /// State at the start of the current sub-step.
+    /// Whether `y_start` holds this step's start.
+    start_saved: bool,
+    /// State at the start of the current sub-step, and its time.
     y0: Vec<f64>,
+    t0: f64,
     log: Log,
     /// The outer step being taken (s).
     dt: f64,
@@ -172,6 +176,8 @@ impl<I: Integrator> Colliding<I> {
             planes: Vec::new(),
             settings: ContactSettings::default(),
             y_start: Vec::new(),
+            start_saved: false,
+            t0: 0.0,
             y0: Vec::new(),
             log: Log::default(),
             dt: 0.0,
@@ -239,6 +245,7 @@ impl<I: Integrator> Colliding<I> {
                 break;
             }
             sys.get_state(&mut self.y0)?;
+            self.t0 = t0;
             self.inner.step(sys, h)?;
             self.log.stats.inner_steps += 1;
             if self.policy == Policy::Displace {
@@ -250,6 +257,10 @@ impl<I: Integrator> Colliding<I> {
             if events == self.max_events {
                 self.log.stats.fallbacks += 1;
                 break;
+            }
+            if events == 0 {
+                self.y_start.clone_from(&self.y0);
+                self.start_saved = true;
             }
             events += 1;
             self.roll_back(sys, t0, h, candidate, t_eps)?;
@@ -526,19 +537,24 @@ impl<I: Integrator> Colliding<I> {
 
     /// Make the current state admissible (see the module docs, steps 1 and
     /// 5). `end` marks the end of a step, where a Coulomb contact whose
-    /// `vₜ` reversed since the start of the step (`y_start`) sticks.
+    /// `vₜ` reversed since the start of the last sub-step (`y0`) sticks.
     fn settle(&mut self, sys: &mut ParticleSystem, end: bool) {
         let s = self.settings;
         let time = sys.t;
+        let elapsed = if end { time - self.t0 } else { 0.0 };
         let mut changed = false;
         for i in 0..sys.len() {
-            if sys.inv_mass[i] == 0.0 {
+            let (mut x, mut v) = (sys.x[i], sys.v[i]);
+            // Fast path: away from every plane (the common case).
+            if sys.inv_mass[i] == 0.0 || self.planes.iter().all(|p| p.distance(&x) > s.tolerance) {
                 continue;
             }
-            let (mut x, mut v) = (sys.x[i], sys.v[i]);
-            let start = &self.y_start[6 * i + 3..6 * i + 6];
-            let v_start = Vec3::new(start[0], start[1], start[2]);
-            let elapsed = if end { self.dt } else { 0.0 };
+            let v_start = if end {
+                let c = &self.y0[6 * i + 3..6 * i + 6];
+                Vec3::new(c[0], c[1], c[2])
+            } else {
+                v
+            };
             // Behind one or more planes: project onto each in turn until
             // inside all (one sweep for orthogonal planes).
             for _ in 0..MAX_PROJECTIONS {
@@ -636,17 +652,18 @@ impl<I: Integrator> Integrator for Colliding<I> {
         }
         self.log.events.clear();
         let t_start = sys.t;
-        let dims = sys.dims();
-        self.y_start.resize(dims, 0.0);
-        self.y0.resize(dims, 0.0);
-        sys.get_state(&mut self.y_start)?;
+        self.y0.resize(sys.dims(), 0.0);
+        self.start_saved = false;
         let result = self.step_with_planes(sys, t_start, dt);
         if result.is_err() {
             clear_sliding(sys);
-            // Keep the state the step started from (the inner integrator
-            // kept the last sub-step's start, which may be mid-step).
-            sys.t = t_start;
-            sys.set_state(&self.y_start)?;
+            // Keep the state the step started from: the inner integrator
+            // kept the start of the failed sub-step, which is mid-step
+            // after an event.
+            if self.start_saved {
+                sys.t = t_start;
+                sys.set_state(&self.y_start)?;
+            }
             self.log.events.clear();
         }
         result
