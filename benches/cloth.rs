@@ -8,12 +8,15 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use phasespace::prelude::*;
 use phasespace::scenes::cloth::{self, Cloth};
+use phasespace::sim::Threads;
 
 fn cloth_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("cloth");
     for n in [32, 64, 128] {
         let scene = Cloth::new(n).expect("valid size");
         let mut sys = scene.system();
+        // The single-thread figure (issue 2); benches/parallel.rs has two.
+        sys.set_threads(Threads::Single).expect("valid setting");
         let mut integrator = SymplecticEuler::new();
         // Warm up: the spring group derives its layout on the first step.
         integrator.step(&mut sys, cloth::DT).expect("stable");

@@ -1,0 +1,74 @@
+//! Group `parallel`: one step of the cloth-128 scene (shared/scenes §1,
+//! semi-implicit Euler) on one thread and on two, and the two-thread
+//! speedup (issue 5, item 3; target ≥ 1.7× on 2 cores):
+//! `cargo bench --bench parallel`.
+//!
+//! The two runs compute the same bits (tests/parallel_determinism.rs); only
+//! the time differs. The speedup line after the group is the ratio of the
+//! medians of 21 timed batches of 50 steps each, run in alternation so that
+//! a noisy neighbour slows both alike.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use phasespace::prelude::*;
+use phasespace::scenes::cloth::{self, Cloth};
+use phasespace::sim::Threads;
+use std::time::Instant;
+
+const N: usize = 128;
+
+fn system(threads: Threads) -> ParticleSystem {
+    let mut sys = Cloth::new(N).expect("valid size").system();
+    sys.set_threads(threads).expect("valid setting");
+    // Warm up: the spring group derives its layout and schedule, the pool
+    // starts its threads.
+    SymplecticEuler::new()
+        .step(&mut sys, cloth::DT)
+        .expect("stable");
+    sys
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+fn parallel_cloth(c: &mut Criterion) {
+    let scene = Cloth::new(N).expect("valid size");
+    let mut group = c.benchmark_group("parallel");
+    group.throughput(Throughput::Elements(scene.spring_count() as u64));
+    for (name, threads) in [
+        ("threads=1", Threads::Single),
+        ("threads=2", Threads::Count(2)),
+    ] {
+        let mut sys = system(threads);
+        let mut integrator = SymplecticEuler::new();
+        group.bench_function(format!("cloth-{N}/{name}"), |b| {
+            b.iter(|| integrator.step(&mut sys, cloth::DT).expect("stable"))
+        });
+    }
+    group.finish();
+
+    let mut one = system(Threads::Single);
+    let mut two = system(Threads::Count(2));
+    let mut integrator = SymplecticEuler::new();
+    let mut batch = |sys: &mut ParticleSystem| {
+        let start = Instant::now();
+        integrator.run(sys, cloth::DT, 50).expect("stable");
+        start.elapsed().as_secs_f64() / 50.0
+    };
+    let (mut t1, mut t2) = (Vec::new(), Vec::new());
+    for _ in 0..21 {
+        t1.push(batch(&mut one));
+        t2.push(batch(&mut two));
+    }
+    let (m1, m2) = (median(t1), median(t2));
+    println!(
+        "parallel/cloth-{N}: 1 thread {:.1} µs/step, 2 threads {:.1} µs/step, speedup {:.2}x",
+        m1 * 1e6,
+        m2 * 1e6,
+        m1 / m2
+    );
+}
+
+criterion_group!(benches, parallel_cloth);
+criterion_main!(benches);
