@@ -7,7 +7,9 @@
 //! `m` steps per output interval (`dt = T / (S m)`, so every output time is
 //! a grid point and no interpolation enters the error), or an adaptive
 //! method with a relative tolerance (`atol = rtol · 10⁻³`, as in the
-//! benchmark specification), advanced one output interval per call.
+//! benchmark specification), stepping at its own pace and read at the
+//! output times from its dense output (with collisions: advanced one
+//! output interval per call, since impacts are handled between steps).
 //!
 //! Measured per setting ([`Point`]):
 //!
@@ -23,8 +25,9 @@
 //! reported as `−p` ("error ∝ work^−p"), from at least three points.
 
 use phasespace_sim::collide::{Colliding, Policy};
-use phasespace_sim::integrate::{by_name, Dop853, Dopri5, Integrator};
+use phasespace_sim::integrate::{by_name, AdaptiveRk, Dop853, Dopri5, EmbeddedPair, Integrator};
 use phasespace_sim::{ParticleSystem, Vec3};
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 /// Positions at the output times.
@@ -122,9 +125,55 @@ pub struct Point {
     pub finished: bool,
 }
 
+/// An adaptive method sampled at the output times through its dense
+/// output (steps chosen by the tolerance alone, as the benchmark
+/// specification asks), for problems without collisions.
+fn dense_trajectory<P: EmbeddedPair>(
+    mut m: AdaptiveRk<P>,
+    problem: &Problem,
+) -> (Option<Trajectory>, u64, f64) {
+    let mut sys = (problem.build)();
+    let times: Vec<f64> = (0..=problem.intervals)
+        .map(|k| problem.t_end * k as f64 / problem.intervals as f64)
+        .collect();
+    let mut out = Vec::with_capacity(times.len());
+    let start = Instant::now();
+    let result = m.sample(&mut sys, &times, |_, _, y| {
+        out.push(
+            y.chunks_exact(6)
+                .map(|c| Vec3::new(c[0], c[1], c[2]))
+                .collect(),
+        );
+        ControlFlow::Continue(())
+    });
+    let wall = start.elapsed().as_secs_f64();
+    match result {
+        Ok(()) if out.len() == times.len() => (Some(out), sys.evaluations(), wall),
+        _ => (None, sys.evaluations(), wall),
+    }
+}
+
 /// Run `setting` once on `problem`: the trajectory at the output times, or
-/// `None` when a step failed (blew up).
+/// `None` when a step failed (blew up). Adaptive methods on problems
+/// without collisions are read from their dense output; otherwise every
+/// method is advanced one output interval at a time.
 pub fn trajectory(problem: &Problem, setting: &Setting) -> (Option<Trajectory>, u64, f64) {
+    if let (Setting::Adaptive { name, rtol }, None) = (setting, problem.collisions) {
+        let atol = rtol * 1e-3;
+        match name.as_str() {
+            "dopri5" => {
+                if let Ok(m) = Dopri5::with_tolerances(*rtol, atol) {
+                    return dense_trajectory(m, problem);
+                }
+            }
+            "dop853" => {
+                if let Ok(m) = Dop853::with_tolerances(*rtol, atol) {
+                    return dense_trajectory(m, problem);
+                }
+            }
+            _ => {}
+        }
+    }
     let mut sys = (problem.build)();
     let interval = problem.t_end / problem.intervals as f64;
     let Some(mut integ) = setting.integrator(interval) else {

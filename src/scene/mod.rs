@@ -13,8 +13,8 @@
 //!     ],
 //! )"#;
 //! let err = scene::from_str(src, "bad.ron").unwrap_err();
-//! assert_eq!((err.line(), err.column()), (5, 24));
-//! assert!(err.to_string().starts_with("bad.ron:5:24: invalid mass -1"));
+//! assert_eq!((err.line(), err.column()), (6, 24));
+//! assert!(err.to_string().starts_with("bad.ron:6:24: invalid mass -1"));
 //! ```
 //!
 //! Why RON: a scene is a list of *different kinds* of elements, each with
