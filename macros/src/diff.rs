@@ -200,8 +200,18 @@ pub fn gradient(g: &mut Graph, root: Id, vars: &[Id]) -> Vec<Id> {
         if g.is_zero(w) || vars.contains(&u) {
             continue;
         }
+        // A child used twice (a · a) gets one term, 2 · (ū a), not two
+        // additions of ū a.
+        let mut parts: Vec<(Id, Id, bool)> = Vec::with_capacity(2);
         for (c, p) in partials(g, u, |c| act[c.index()]) {
-            let term = g.mul(w, p);
+            match parts.iter_mut().find(|(x, q, _)| *x == c && *q == p) {
+                Some(entry) => entry.2 = true,
+                None => parts.push((c, p, false)),
+            }
+        }
+        for (c, p, twice) in parts {
+            let once = g.mul(w, p);
+            let term = if twice { g.add(once, once) } else { once };
             let sum = match adj.get(&c) {
                 Some(&prev) => g.add(prev, term),
                 None => term,
@@ -215,10 +225,26 @@ pub fn gradient(g: &mut Graph, root: Id, vars: &[Id]) -> Vec<Id> {
 }
 
 /// Forward mode with respect to one variable, memoised per node.
+///
+/// Each derivative is kept *factored*, `du = k_u · e_u`: the coefficient
+/// `k_u` is a product of local partials, built only from nodes of the
+/// function and its gradient (it does not depend on which variable is being
+/// differentiated), and `e_u` carries the part that does. Along a chain of
+/// one-child nodes (`s ↦ √s ↦ 1/√s ↦ ½/√s`) only `k` grows,
+/// `k_u = ∂u/∂c · k_c`, so the chain's coefficient is one node shared, by
+/// hash-consing, by the forward passes of every variable: the Hessian's
+/// columns reuse it instead of each rebuilding `(½ · (−u² · (½/u · 2x)))`
+/// around its own seed. At a node with several active children the terms
+/// `(∂u/∂c · k_c) · e_c` are summed, with a coefficient common to all of
+/// them (equal nodes, or equal constant factors) kept outside the sum.
+///
+/// The order of the products differs from the naive nested form, so
+/// results can differ from it in the last bits; scaling by a power of two
+/// commutes exactly.
 pub struct Forward {
     var: Id,
     leaves: Rc<HashSet<Id>>,
-    memo: HashMap<Id, Id>,
+    memo: HashMap<Id, Option<(Id, Id)>>,
 }
 
 impl Forward {
@@ -240,33 +266,121 @@ impl Forward {
 
     /// `d u / d var`.
     pub fn derive(&mut self, g: &mut Graph, u: Id) -> Id {
+        match self.factored(g, u) {
+            Some((k, e)) => g.mul(k, e),
+            None => g.constant(0.0),
+        }
+    }
+
+    /// `d u / d var` as `(k, e)` with `du = k · e`; `None` when it is zero.
+    fn factored(&mut self, g: &mut Graph, u: Id) -> Option<(Id, Id)> {
         if let Some(&d) = self.memo.get(&u) {
             return d;
         }
         let d = if u == self.var {
-            g.constant(1.0)
+            let one = g.constant(1.0);
+            Some((one, one))
         } else if self.leaves.contains(&u) {
-            g.constant(0.0)
+            None
         } else {
-            let children = g.node(u).children();
-            let mut dc = HashMap::new();
-            for c in children {
-                let d = self.derive(g, c);
-                if !g.is_zero(d) {
-                    dc.insert(c, d);
+            let mut dc: Vec<(Id, (Id, Id))> = Vec::new();
+            for c in g.node(u).children() {
+                if dc.iter().any(|(x, _)| *x == c) {
+                    continue;
+                }
+                if let Some(d) = self.factored(g, c) {
+                    dc.push((c, d));
                 }
             }
-            let mut sum = g.constant(0.0);
-            if !dc.is_empty() {
-                for (c, p) in partials(g, u, |c| dc.contains_key(&c)) {
-                    let term = g.mul(p, dc[&c]);
-                    sum = g.add(sum, term);
+            if dc.is_empty() {
+                None
+            } else {
+                // ∂u/∂c summed over repeated children (a · a → a + a = 2a).
+                let mut coeffs: Vec<(Id, Id, Id)> = Vec::new(); // (coefficient p·k, e, child)
+                for (c, p) in partials(g, u, |c| dc.iter().any(|(x, _)| *x == c)) {
+                    let (k, e) = dc.iter().find(|(x, _)| *x == c).expect("active child").1;
+                    match coeffs.iter_mut().find(|(_, _, x)| *x == c) {
+                        Some(entry) => {
+                            let pk = g.mul(p, k);
+                            entry.0 = g.add(entry.0, pk);
+                        }
+                        None => {
+                            let pk = g.mul(p, k);
+                            coeffs.push((pk, e, c));
+                        }
+                    }
                 }
+                coeffs.retain(|(k, e, _)| !g.is_zero(*k) && !g.is_zero(*e));
+                combine(g, &coeffs)
             }
-            sum
         };
         self.memo.insert(u, d);
         d
+    }
+}
+
+/// `Σ kᵢ eᵢ` as `(k, e)`, keeping a coefficient common to every term outside.
+fn combine(g: &mut Graph, terms: &[(Id, Id, Id)]) -> Option<(Id, Id)> {
+    match terms {
+        [] => None,
+        [(k, e, _)] => Some((*k, *e)),
+        [(k0, ..), rest @ ..] if rest.iter().all(|(k, ..)| k == k0) => {
+            let mut sum = g.constant(0.0);
+            for &(_, e, _) in terms {
+                sum = g.add(sum, e);
+            }
+            Some((*k0, sum))
+        }
+        _ => {
+            // A constant factor common to every coefficient stays outside
+            // (2a·da + 2b·db = 2 (a·da + b·db)).
+            let c0 = const_factor(g, terms[0].0).0.abs();
+            let common = c0 != 1.0
+                && terms
+                    .iter()
+                    .all(|(k, ..)| const_factor(g, *k).0.abs() == c0);
+            let mut sum = g.constant(0.0);
+            for &(k, e, _) in terms {
+                let rest = if common {
+                    let (c, r) = const_factor(g, k);
+                    let r = r.unwrap_or_else(|| g.constant(1.0));
+                    if c < 0.0 {
+                        g.neg(r)
+                    } else {
+                        r
+                    }
+                } else {
+                    k
+                };
+                let t = g.mul(rest, e);
+                sum = g.add(sum, t);
+            }
+            let k = if common {
+                g.constant(c0)
+            } else {
+                g.constant(1.0)
+            };
+            Some((k, sum))
+        }
+    }
+}
+
+/// `k = c · rest` with a constant `c` (signs included): `(c, rest)`, where
+/// `rest` is `None` when `k` is the constant itself.
+fn const_factor(g: &Graph, k: Id) -> (f64, Option<Id>) {
+    if let Some(c) = g.as_const(k) {
+        return (c, None);
+    }
+    match *g.node(k) {
+        Node::Neg(x) => {
+            let (c, r) = const_factor(g, x);
+            (-c, r)
+        }
+        Node::Mul(a, b) => match g.as_const(a) {
+            Some(c) => (c, Some(b)),
+            None => (1.0, Some(k)),
+        },
+        _ => (1.0, Some(k)),
     }
 }
 

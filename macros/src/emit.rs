@@ -10,6 +10,8 @@
 //! ```text
 //! a · (1/b)  →  a / b      when 1/b has no other use (else one reciprocal, many products)
 //! a + (−b)   →  a − b      when −b has no other use
+//! 1/√s, (1/√s)²  →  1/s, √s · (1/s)   when both are needed (the division
+//!                                     no longer waits for the square root)
 //! ```
 //!
 //! The code is plain `f64` arithmetic: no dual numbers, no interpretation.
@@ -119,6 +121,24 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
             _ => {}
         }
     }
+    // 1/√s whose square 1/s is also needed: 1/s is computed from s directly
+    // and 1/√s = √s · (1/s), so the division runs beside the square root
+    // instead of after it (one rounding more on 1/√s, well inside an ulp
+    // or two; 1/s overflows exactly where (1/√s)² did).
+    let mut recip_sq: Vec<Option<(Id, Id)>> = vec![None; nodes.len()]; // R → (M = R·R, s)
+    for (i, n) in nodes.iter().enumerate() {
+        if let Node::Mul(a, b) = *n {
+            if live[i] && a == b {
+                if let Node::Recip(q) = nodes[a.index()] {
+                    if let Node::Sqrt(s) = nodes[q.index()] {
+                        if consts[s.index()].is_none() && !folded[a.index()] {
+                            recip_sq[a.index()] = Some((g.node_id(i), s));
+                        }
+                    }
+                }
+            }
+        }
+    }
     let operand = |names: &[Option<TokenStream>], id: Id| -> TokenStream {
         match consts[id.index()] {
             Some(c) => literal(c),
@@ -183,9 +203,19 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
                 names[i] = Some(quote!(#id));
                 continue;
             }
-            _ if folded[i] => continue,
+            _ if folded[i] || names[i].is_some() => continue,
             _ => local("t", i),
         };
+        if let (Some((m, s)), Node::Recip(q)) = (recip_sq[i], n) {
+            let m_name = local("t", m.index());
+            let (s, q) = (operand(&names, s), operand(&names, *q));
+            lets.push(quote!(let #m_name: f64 = 1.0f64 / #s;));
+            lets.push(quote!(let #name: f64 = #q * #m_name;));
+            ops += 2;
+            names[m.index()] = Some(quote!(#m_name));
+            names[i] = Some(quote!(#name));
+            continue;
+        }
         let o = |id: Id| operand(&names, id);
         let expr = match *n {
             Node::Const(_) | Node::Input(_) | Node::Extern(_) => {
