@@ -25,6 +25,8 @@ pub mod linalg;
 mod layout;
 pub mod parallel;
 pub mod scenes;
+// Spatial interaction forces on spatial buckets (issue 5).
+pub mod spatial;
 mod system;
 
 pub use collide::{Colliding, ContactSettings, Friction, PlaneCollider, Policy};

@@ -1,0 +1,408 @@
+//! [`PairForce`]: a pair law applied to every pair of particles closer than
+//! its cutoff, found by the [`SpatialGrid`] (reference §4.3).
+//!
+//! # One evaluation
+//!
+//! 1. Rebuild the grid from the current positions (all particles, or the
+//!    force's subset): `O(n)` ([`grid`](super::grid)).
+//! 2. Gather positions (and velocities, when the law or the damping reads
+//!    them) in the grid's sorted order, for locality.
+//! 3. For every pair within the cutoff, with `a` the lower particle index,
+//!    compute `[f_a, f_b]` from the law, plus the optional damping along
+//!    the line of centres,
+//!
+//!    ```text
+//!    f_a += −c (w·d) d / |d|²,   f_b −= the same,   w = v_a − v_b,  d = x_a − x_b
+//!    ```
+//!
+//!    (the dissipative part of dissipative-particle-dynamics, without its
+//!    noise), and add them into accumulators in sorted order. The pairs are
+//!    visited slab by slab in two phases (even slabs, then odd slabs); the
+//!    slabs of a phase write to disjoint accumulators and run in parallel.
+//! 4. Add the accumulators into the system's forces.
+//!
+//! Every accumulator receives its terms in an order fixed by the positions,
+//! so the forces are bit-identical whatever the number of threads (the
+//! system's [`Threads`](crate::parallel::Threads) setting). Each pair is evaluated once and `f_b = −f_a` holds exactly
+//! for radial laws: the total force is zero up to the rounding of the sums,
+//! and momentum is conserved.
+//!
+//! Buffers live in the group's cache ([`PairCache`]); after the first
+//! evaluation nothing is allocated unless the scene grows. A scene without
+//! a `PairForce` has no such group and builds no grid.
+
+use super::brute::{for_each_pair_brute, PairFinder};
+use super::grid::{check_cutoff, Slab, SpatialGrid};
+use super::pair::{Pair, PairJacobian, PairLaw};
+use super::threads::{self, PARALLEL_MIN};
+use crate::force::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
+use crate::parallel::{self, Par};
+use crate::{error, SimError, Vec3};
+use nalgebra::Matrix3;
+
+/// A pair law acting on every pair of particles (or of a subset) closer
+/// than the law's cutoff.
+///
+/// ```
+/// use phasespace_sim::spatial::{PairForce, SoftRepulsion};
+/// use phasespace_sim::{ParticleSystem, SimError, Vec3};
+///
+/// let mut sys = ParticleSystem::new();
+/// for i in 0..3 {
+///     sys.add_particle(1.0, Vec3::new(0.15 * i as f64, 0.0, 0.0), Vec3::zeros())?;
+/// }
+/// // k = 100 N/m within R = 0.2 m: only neighbours 0.15 m apart interact.
+/// sys.add_force(PairForce::new(SoftRepulsion::new(100.0, 0.2)?))?;
+/// sys.compute_forces()?;
+/// let f = sys.force_accumulators();
+/// assert!((f[0].x + 5.0).abs() < 1e-12 && f[1].x.abs() < 1e-12 && (f[2].x - 5.0).abs() < 1e-12);
+/// # Ok::<(), SimError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairForce<L> {
+    law: L,
+    particles: Vec<usize>,
+    /// Damping `c` along the line of centres (N·s/m), `c ≥ 0`; 0 by default.
+    pub damping: f64,
+    /// How pairs are found: the grid (default) or brute force.
+    pub finder: PairFinder,
+}
+
+impl<L: PairLaw> PairForce<L> {
+    /// `law` between every pair of particles of the system.
+    pub fn new(law: L) -> Self {
+        Self {
+            law,
+            particles: Vec::new(),
+            damping: 0.0,
+            finder: PairFinder::default(),
+        }
+    }
+
+    /// Act only among `particles` (each listed once); an empty list means
+    /// every particle.
+    pub fn on(mut self, particles: impl Into<Vec<usize>>) -> Self {
+        self.particles = particles.into();
+        self
+    }
+
+    /// Add damping `c` (N·s/m) along the line of centres of every
+    /// interacting pair.
+    pub fn with_damping(mut self, damping: f64) -> Self {
+        self.damping = damping;
+        self
+    }
+
+    /// Find pairs with `finder` ([`PairFinder::BruteForce`] is `O(n²)`,
+    /// single-threaded: for small systems and reference runs).
+    pub fn with_finder(mut self, finder: PairFinder) -> Self {
+        self.finder = finder;
+        self
+    }
+
+    /// The pair law.
+    pub fn law(&self) -> &L {
+        &self.law
+    }
+
+    /// The interaction range (m).
+    pub fn cutoff(&self) -> f64 {
+        self.law.cutoff()
+    }
+
+    fn subset(&self) -> Option<&[usize]> {
+        (!self.particles.is_empty()).then_some(&self.particles[..])
+    }
+
+    fn reads_velocity(&self) -> bool {
+        L::USES_VELOCITY || self.damping > 0.0
+    }
+
+    /// Every pair within the cutoff as a [`Pair`] (with `a < b`), in the
+    /// finder's order (builds a grid: allocates; for energy and Jacobians).
+    fn for_each_pair(&self, ctx: &ForceContext, mut visit: impl FnMut(usize, usize, &Pair)) {
+        let read_v = self.reads_velocity();
+        let to_pair = |a: usize, b: usize, d: Vec3, r2: f64| {
+            let pair = Pair {
+                xa: ctx.x[a],
+                xb: ctx.x[b],
+                va: if read_v { ctx.v[a] } else { Vec3::zeros() },
+                vb: if read_v { ctx.v[b] } else { Vec3::zeros() },
+                d,
+                r2,
+                t: ctx.t,
+            };
+            visit(a, b, &pair);
+        };
+        match self.finder {
+            PairFinder::Grid => {
+                let mut grid = SpatialGrid::new();
+                grid.rebuild(Par::SEQUENTIAL, ctx.x, self.subset(), self.cutoff());
+                grid.for_each_pair(to_pair);
+            }
+            PairFinder::BruteForce => {
+                for_each_pair_brute(ctx.x, &self.particles, self.cutoff(), to_pair)
+            }
+        }
+    }
+
+    /// The brute-force evaluation: pairs in selection order, added directly.
+    fn evaluate_brute(&self, ctx: &ForceContext, f: &mut [Vec3]) {
+        let c = self.damping;
+        self.for_each_pair(ctx, |a, b, pair| {
+            let [mut fa, mut fb] = self.law.forces(pair);
+            if c > 0.0 {
+                let g = line_damping(pair, c);
+                fa += g;
+                fb -= g;
+            }
+            f[a] += fa;
+            f[b] += fb;
+        });
+    }
+
+    /// One evaluation into `f` with the buffers of `slot`.
+    fn evaluate(&self, slot: &mut PairScratch, par: Par, ctx: &ForceContext, f: &mut [Vec3]) {
+        if self.finder == PairFinder::BruteForce {
+            return self.evaluate_brute(ctx, f);
+        }
+        let PairScratch { grid, vel, acc } = slot;
+        grid.rebuild(par, ctx.x, self.subset(), self.cutoff());
+        let n = grid.order.len();
+        let read_v = self.reads_velocity();
+        if read_v {
+            vel.resize(n, Vec3::zeros());
+            let order = &grid.order;
+            threads::map_into(par, vel, |k| ctx.v[order[k] as usize]);
+        }
+        acc.clear();
+        acc.resize(n, Vec3::zeros());
+
+        let grid = &*grid;
+        let vel = &vel[..];
+        let (law, c, t) = (&self.law, self.damping, ctx.t);
+        let kernel = |slab: &Slab, out: &mut [Vec3], base: usize| {
+            let (pos, order) = (&grid.pos, &grid.order);
+            grid.visit_slab(slab, |i, j, d, r2| {
+                let (a, b, d) = if order[i] < order[j] {
+                    (i, j, *d)
+                } else {
+                    (j, i, -*d)
+                };
+                let pair = Pair {
+                    xa: pos[a],
+                    xb: pos[b],
+                    va: if read_v { vel[a] } else { Vec3::zeros() },
+                    vb: if read_v { vel[b] } else { Vec3::zeros() },
+                    d,
+                    r2,
+                    t,
+                };
+                let [mut fa, mut fb] = law.forces(&pair);
+                if c > 0.0 {
+                    let g = line_damping(&pair, c);
+                    fa += g;
+                    fb -= g;
+                }
+                out[a - base] += fa;
+                out[b - base] += fb;
+            });
+        };
+        for phase in 0..2 {
+            // Slabs phase, phase + 2, … of the list.
+            let count = grid.slabs.len().saturating_sub(phase).div_ceil(2);
+            run_phase(par, &grid.slabs, phase, 0, count, acc, 0, &kernel);
+        }
+        for (k, fk) in acc.iter().enumerate() {
+            f[grid.order[k] as usize] += fk;
+        }
+    }
+}
+
+/// Run the `kernel` of the slabs `phase + 2m`, `m ∈ [lo, hi)`, whose write
+/// ranges are disjoint; `out` holds the accumulators from sorted position
+/// `base` on.
+#[allow(clippy::too_many_arguments)] // a recursion carrying its split state
+fn run_phase<K: Fn(&Slab, &mut [Vec3], usize) + Sync>(
+    par: Par,
+    slabs: &[Slab],
+    phase: usize,
+    lo: usize,
+    hi: usize,
+    out: &mut [Vec3],
+    base: usize,
+    kernel: &K,
+) {
+    match hi - lo {
+        0 => {}
+        1 => kernel(&slabs[phase + 2 * lo], out, base),
+        _ => {
+            let mid = lo + (hi - lo) / 2;
+            let split = slabs[phase + 2 * mid].write.lo as usize;
+            let (left, right) = out.split_at_mut(split - base);
+            parallel::join(
+                par,
+                || run_phase(par, slabs, phase, lo, mid, left, base, kernel),
+                || run_phase(par, slabs, phase, mid, hi, right, split, kernel),
+            );
+        }
+    }
+}
+
+/// The damping force on `a`: `−c (w·d) d / |d|²`; zero for coincident
+/// particles, where the line of centres is undefined (the force has no
+/// limit there; zero is the choice that keeps laws that are regular at
+/// `r = 0`, like [`ShortRangeAttraction`](super::ShortRangeAttraction),
+/// usable through such a state).
+#[inline(always)]
+fn line_damping(pair: &Pair, c: f64) -> Vec3 {
+    if pair.r2 == 0.0 {
+        return Vec3::zeros();
+    }
+    let w = pair.va - pair.vb;
+    pair.d * (-c * w.dot(&pair.d) / pair.r2)
+}
+
+/// The Jacobian of [`line_damping`]: `(∂/∂d, ∂/∂w)` of the force on `a`.
+fn line_damping_jacobian(pair: &Pair, c: f64) -> (Matrix3<f64>, Matrix3<f64>) {
+    let (d, q) = (pair.d, pair.r2);
+    if q == 0.0 {
+        return (Matrix3::zeros(), Matrix3::zeros());
+    }
+    let w = pair.va - pair.vb;
+    let wd = w.dot(&d);
+    let dv = d * d.transpose() * (-c / q);
+    let dx = (d * w.transpose() + Matrix3::identity() * wd - d * d.transpose() * (2.0 * wd / q))
+        * (-c / q);
+    (dx, dv)
+}
+
+/// The buffers of one [`PairForce`] of a group.
+#[derive(Debug, Default)]
+struct PairScratch {
+    grid: SpatialGrid,
+    vel: Vec<Vec3>,
+    acc: Vec<Vec3>,
+}
+
+/// The cache of a group of [`PairForce`]s: one grid and its buffers per
+/// force.
+#[derive(Debug, Default)]
+pub struct PairCache {
+    slots: Vec<PairScratch>,
+}
+
+impl<L: PairLaw> Force for PairForce<L> {
+    type Cache = PairCache;
+
+    fn kind(&self) -> &'static str {
+        self.law.kind()
+    }
+
+    fn particles(&self) -> &[usize] {
+        &self.particles
+    }
+
+    fn validate(&self) -> Result<(), SimError> {
+        let kind = self.law.kind();
+        self.law.validate()?;
+        check_cutoff(kind, self.law.cutoff())?;
+        error::check_non_negative(kind, "damping", self.damping)?;
+        let mut sorted = self.particles.clone();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(SimError::InvalidParameter {
+                owner: kind,
+                parameter: "particles (listed twice)",
+                expected: "each particle at most once",
+                value: w[0] as f64,
+            });
+        }
+        if sorted.len() > u32::MAX as usize {
+            return Err(SimError::InvalidParameter {
+                owner: kind,
+                parameter: "particle count",
+                expected: "at most 2³² − 1",
+                value: sorted.len() as f64,
+            });
+        }
+        Ok(())
+    }
+
+    fn apply(&self, ctx: &ForceContext, f: &mut [Vec3]) {
+        self.evaluate(&mut PairScratch::default(), Par::SEQUENTIAL, ctx, f);
+    }
+
+    fn prepare(forces: &[Self], cache: &mut PairCache) {
+        cache.slots.resize_with(forces.len(), PairScratch::default);
+    }
+
+    fn apply_all(forces: &[Self], cache: &mut PairCache, ctx: &ForceContext, f: &mut [Vec3]) {
+        if cache.slots.len() < forces.len() {
+            Self::prepare(forces, cache);
+        }
+        // The system's thread setting (parallel.rs), for big enough work.
+        let par = parallel::current();
+        for (force, slot) in forces.iter().zip(cache.slots.iter_mut()) {
+            let n = if force.particles.is_empty() {
+                ctx.x.len()
+            } else {
+                force.particles.len()
+            };
+            force.evaluate(slot, par.at_least(n, PARALLEL_MIN), ctx, f);
+        }
+    }
+
+    fn potential_kind(&self) -> PotentialKind {
+        if L::HAS_POTENTIAL {
+            PotentialKind::Elastic
+        } else {
+            PotentialKind::None
+        }
+    }
+
+    /// `Σ_pairs U` in the grid's order (builds a grid: allocates).
+    fn potential_energy(&self, ctx: &ForceContext) -> f64 {
+        if !L::HAS_POTENTIAL {
+            return 0.0;
+        }
+        let mut sum = 0.0;
+        self.for_each_pair(ctx, |_, _, pair| sum += self.law.potential(pair));
+        sum
+    }
+
+    fn add_jacobians(&self, ctx: &ForceContext, mode: Stiffness, sink: &mut dyn JacobianSink) {
+        self.for_each_pair(ctx, |a, b, pair| {
+            let Some(mut jac) = self.law.jacobian(pair, mode) else {
+                return;
+            };
+            if self.damping > 0.0 {
+                let (dx, dv) = line_damping_jacobian(pair, self.damping);
+                let extra = PairJacobian::symmetric(
+                    if mode == Stiffness::Exact {
+                        dx
+                    } else {
+                        Matrix3::zeros()
+                    },
+                    dv,
+                );
+                for i in 0..2 {
+                    for j in 0..2 {
+                        jac.dfdx[i][j] += extra.dfdx[i][j];
+                        jac.dfdv[i][j] += extra.dfdv[i][j];
+                    }
+                }
+            }
+            let ids = [a, b];
+            for i in 0..2 {
+                for j in 0..2 {
+                    sink.add_block(ids[i], ids[j], &jac.dfdx[i][j], &jac.dfdv[i][j]);
+                }
+            }
+        });
+    }
+
+    fn has_jacobians(&self) -> bool {
+        L::HAS_JACOBIAN
+    }
+}

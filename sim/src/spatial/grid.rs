@@ -1,0 +1,629 @@
+//! The uniform-grid spatial hash: every pair of particles closer than the
+//! cutoff `h`, each pair once, in an order fixed by the positions alone.
+//!
+//! # Cells
+//!
+//! Space is cut into cubes of side `h` (the cell size equals the cutoff).
+//! Particle `x` lies in the cell
+//!
+//! ```text
+//! c(x) = (⌊x/h⌋, ⌊y/h⌋, ⌊z/h⌋)  ∈ ℤ³     (the exact floor of the real quotient)
+//! ```
+//!
+//! If `|xᵢ − xⱼ| < h` then every coordinate differs by less than `h`, so
+//! the two cells differ by at most 1 per axis: the pairs within the cutoff
+//! are among the pairs of a cell with itself and its 26 neighbours. The
+//! pair test is `fl(dx²) + fl(dy²) + fl(dz²) < fl(h²)` on
+//! `d = fl(xᵢ − xⱼ)`; since rounding is monotone, a pair that passes it
+//! has `|fl(dx)| < h` on every axis and therefore, exactly, `|xᵢ − xⱼ| < h`
+//! per axis. For that argument to hold in floating point, `⌊x/h⌋` must be
+//! the floor of the *real* quotient: `fl(x/h)` is rounded, and a point
+//! within an ulp of a cell boundary may land on the wrong side of it. The
+//! cell of such a point is decided exactly with a fused multiply-add
+//! (`k h − x` is rounded once, so its sign is exact). Points exactly on a
+//! boundary belong to the upper cell. Beyond `|x/h| ≥ 2⁵²` distinct
+//! coordinates are at least `h` apart, and the rounded quotient (saturated
+//! to `i64`) is used; saturation merges far cells, which can only add
+//! candidates, never lose a pair.
+//!
+//! # Buckets: sorting by cell key, not a dense box
+//!
+//! Cells are not stored in a dense array over the bounding box (one far
+//! outlier would make it astronomically large). Each particle's cell
+//! coordinates, relative to the bounding box's lower corner, are packed
+//! into a key (major axis first), and the particles are sorted by key with
+//! a stable least-significant-digit radix sort (11-bit digits), so that
+//! ties — particles of one cell — stay in index order. A scene at bounded
+//! density needs `⌈bits/11⌉` passes, usually 2 or 3: `O(n)`. When the
+//! three coordinate ranges do not fit into 64 bits together (far outliers),
+//! the sort takes one round per axis, still linear. The major axis is the
+//! one with the largest extent in cells.
+//!
+//! Runs of equal keys are the cells, in lexicographic order
+//! `(major, middle, minor)`. Neighbours along the minor axis are adjacent
+//! in that order, so the three neighbours of a cell in any row
+//! `(middle + dm, major + dM)` form one contiguous run of cells and one
+//! contiguous run of sorted particles. A cursor per row, moving only
+//! forward as the cells are visited in order, finds them in `O(cells)`.
+//!
+//! # Pairs, each once: the half shell
+//!
+//! Each cell is paired with itself (`i < j`) and with the 13 neighbours
+//! that come after it in key order: `+1` along the minor axis, and the
+//! rows `(dm, dM) ∈ {(+1, 0), (−1, +1), (0, +1), (+1, +1)}` with minor
+//! offsets −1, 0, +1. Every unordered pair of neighbouring cells is visited
+//! exactly once, and the visiting order — cells in key order, then
+//! particles in sorted order — depends on the positions only.
+//!
+//! # Slabs: deterministic parallel accumulation
+//!
+//! A cell's pairs touch particles of its own layer (major coordinate `M`)
+//! and of layer `M + 1`. The layers are grouped into slabs of about
+//! [`SLAB_PARTICLES`] particles; slab `k` writes only to sorted particles in
+//! `[start(k), start(k + 2))`. The slabs at even positions therefore write to
+//! disjoint ranges and run in parallel, then those at odd positions: each
+//! accumulator receives its terms in the same order whatever the number of
+//! threads, and the slab layout depends only on the positions.
+//!
+//! # Cost
+//!
+//! Building is `O(n)`: cells (3 divisions per particle), key packing, 2–3
+//! radix passes, one pass over the cells. Visiting is `O(n ρ h³)`
+//! candidate tests at number density `ρ`; a crowded cell of `m` particles
+//! costs `m²/2` tests, as it must when all of them interact. Buffers are
+//! kept between builds: after the first evaluation of a scene, a rebuild
+//! allocates nothing unless the particle or cell count grows.
+
+use super::threads;
+use crate::parallel::Par;
+use crate::{SimError, Vec3};
+
+/// Target number of particles per slab (see the module docs). Slabs end at
+/// layer boundaries, so a slab may hold more.
+pub const SLAB_PARTICLES: usize = 1024;
+
+/// Radix digit width (bits) of the key sort.
+const DIGIT: u32 = 11;
+
+/// A half-open range of sorted particle positions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct Span {
+    pub lo: u32,
+    pub hi: u32,
+}
+
+/// One occupied cell: its particles and the particles of its forward
+/// neighbours.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Cell {
+    /// Sorted particles of the cell: `start..end`.
+    pub start: u32,
+    pub end: u32,
+    /// End of the next cell when it is the `+1` neighbour along the minor
+    /// axis (so `end..tail` is that neighbour), else `end`.
+    pub tail: u32,
+    /// The four forward rows of neighbours (possibly empty).
+    pub rows: [Span; 4],
+}
+
+/// A run of whole layers (see the module docs).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Slab {
+    /// The slab's cells, as indices into the cell list.
+    pub cells: Span,
+    /// The sorted particles its pairs may write to.
+    pub write: Span,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Item {
+    key: u64,
+    idx: u32,
+}
+
+/// Counters of the last build, for reports and benchmarks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GridStats {
+    /// Particles in the grid.
+    pub particles: usize,
+    /// Occupied cells.
+    pub cells: usize,
+    /// Particles in the most crowded cell.
+    pub max_occupancy: usize,
+    /// Slabs (units of parallel work).
+    pub slabs: usize,
+    /// Radix passes of the key sort.
+    pub sort_passes: u32,
+}
+
+/// A uniform-grid spatial hash with cell size equal to the cutoff, rebuilt
+/// from positions by [`build`](SpatialGrid::build).
+///
+/// ```
+/// use phasespace_sim::spatial::SpatialGrid;
+/// use phasespace_sim::Vec3;
+///
+/// let x = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.5, 0.0, 0.0), Vec3::new(3.0, 0.0, 0.0)];
+/// let mut grid = SpatialGrid::new();
+/// grid.build(&x, 1.0)?;
+/// let mut pairs = Vec::new();
+/// grid.for_each_pair(|a, b, _d, _r2| pairs.push((a, b)));
+/// assert_eq!(pairs, [(0, 1)]);
+/// # Ok::<(), phasespace_sim::SimError>(())
+/// ```
+#[derive(Clone, Debug, Default)]
+pub struct SpatialGrid {
+    cutoff: f64,
+    h2: f64,
+    /// Cell coordinates of each particle of the selection (original axes).
+    coords: Vec<[i64; 3]>,
+    items: Vec<Item>,
+    spare: Vec<Item>,
+    /// Sorted position → particle index in the system.
+    pub(crate) order: Vec<u32>,
+    /// Positions in sorted order.
+    pub(crate) pos: Vec<Vec3>,
+    /// Cell coordinates of each cell, permuted to (minor, middle, major).
+    keys: Vec<[i64; 3]>,
+    pub(crate) cells: Vec<Cell>,
+    pub(crate) slabs: Vec<Slab>,
+    stats: GridStats,
+}
+
+impl SpatialGrid {
+    /// An empty grid.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Bucket every particle of `x` for the cutoff `cutoff` (m).
+    pub fn build(&mut self, x: &[Vec3], cutoff: f64) -> Result<(), SimError> {
+        check_cutoff("spatial grid", cutoff)?;
+        check_count(x.len())?;
+        self.rebuild(Par::SEQUENTIAL, x, None, cutoff);
+        Ok(())
+    }
+
+    /// Bucket the particles `subset` of `x` (indices into `x`, each once).
+    pub fn build_subset(
+        &mut self,
+        x: &[Vec3],
+        subset: &[usize],
+        cutoff: f64,
+    ) -> Result<(), SimError> {
+        check_cutoff("spatial grid", cutoff)?;
+        check_count(subset.len())?;
+        if let Some(&index) = subset.iter().find(|&&i| i >= x.len()) {
+            return Err(SimError::ParticleOutOfRange {
+                owner: "spatial grid",
+                index,
+                len: x.len(),
+            });
+        }
+        self.rebuild(Par::SEQUENTIAL, x, Some(subset), cutoff);
+        Ok(())
+    }
+
+    /// The cutoff of the last build (m).
+    pub fn cutoff(&self) -> f64 {
+        self.cutoff
+    }
+
+    /// Counters of the last build.
+    pub fn stats(&self) -> GridStats {
+        self.stats
+    }
+
+    /// Call `visit(a, b, d, r²)` for every pair of particles closer than the
+    /// cutoff, once per pair, with `a < b` (indices into the system),
+    /// `d = x_a − x_b` and `r² = |d|²`, in the grid's deterministic order.
+    pub fn for_each_pair(&self, mut visit: impl FnMut(usize, usize, Vec3, f64)) {
+        for slab in &self.slabs {
+            self.visit_slab(slab, |i, j, d, r2| {
+                let (a, b) = (self.order[i] as usize, self.order[j] as usize);
+                if a < b {
+                    visit(a, b, *d, r2);
+                } else {
+                    visit(b, a, -d, r2);
+                }
+            });
+        }
+    }
+
+    /// The pairs within the cutoff as `(a, b)` with `a < b`, in the grid's
+    /// order (allocates; for tests and tools).
+    pub fn pairs(&self) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        self.for_each_pair(|a, b, _, _| out.push((a, b)));
+        out
+    }
+
+    /// Call `visit(i, j, d, r²)` for every pair of the slab within the
+    /// cutoff; `i < j` are sorted positions, `d = pos[i] − pos[j]`.
+    #[inline]
+    pub(crate) fn visit_slab(&self, slab: &Slab, mut visit: impl FnMut(usize, usize, &Vec3, f64)) {
+        let h2 = self.h2;
+        let pos = &self.pos[..];
+        for cell in &self.cells[slab.cells.lo as usize..slab.cells.hi as usize] {
+            for i in cell.start as usize..cell.end as usize {
+                let xi = pos[i];
+                let [r0, r1, r2, r3] = cell.rows;
+                let ranges = [
+                    (i + 1, cell.tail as usize),
+                    (r0.lo as usize, r0.hi as usize),
+                    (r1.lo as usize, r1.hi as usize),
+                    (r2.lo as usize, r2.hi as usize),
+                    (r3.lo as usize, r3.hi as usize),
+                ];
+                for (lo, hi) in ranges {
+                    for (j, xj) in pos[lo..hi].iter().enumerate() {
+                        let d = xi - xj;
+                        let q = d.x * d.x + d.y * d.y + d.z * d.z;
+                        if q < h2 {
+                            visit(i, lo + j, &d, q);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Rebuild for `x` (all particles, or `subset`), splitting the
+    /// particle-wise passes over threads when `par` is parallel. Inputs are
+    /// valid.
+    pub(crate) fn rebuild(&mut self, par: Par, x: &[Vec3], subset: Option<&[usize]>, cutoff: f64) {
+        self.cutoff = cutoff;
+        self.h2 = cutoff * cutoff;
+        let n = subset.map_or(x.len(), <[usize]>::len);
+        let global = |k: usize| subset.map_or(k, |s| s[k]);
+
+        // Cells, and their bounding box (integer: exact in any order).
+        self.coords.resize(n, [0; 3]);
+        threads::map_into(par, &mut self.coords, |k| {
+            let p = x[global(k)];
+            [
+                cell_coord(p.x, cutoff),
+                cell_coord(p.y, cutoff),
+                cell_coord(p.z, cutoff),
+            ]
+        });
+        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+        for c in &self.coords {
+            for a in 0..3 {
+                lo[a] = lo[a].min(c[a]);
+                hi[a] = hi[a].max(c[a]);
+            }
+        }
+        let extent = |a: usize| {
+            if n == 0 {
+                0
+            } else {
+                hi[a].wrapping_sub(lo[a]) as u64
+            }
+        };
+        let bits = |a: usize| 64 - extent(a).leading_zeros();
+        // Major axis: the largest extent; then the middle one.
+        let mut axes = [0usize, 1, 2];
+        axes.sort_by_key(|&a| (extent(a), a));
+        let [minor, middle, major] = axes;
+        let (b0, b1, b2) = (bits(minor), bits(middle), bits(major));
+        let coords = &self.coords;
+        let rel = move |k: usize, a: usize| coords[k][a].wrapping_sub(lo[a]) as u64;
+
+        // Sort by cell key (stable: a cell's particles stay in index order).
+        self.items.resize(n, Item::default());
+        let mut passes = 0;
+        if b0 + b1 + b2 <= 64 {
+            let shl = |v: u64, s: u32| v.checked_shl(s).unwrap_or(0);
+            threads::map_into(par, &mut self.items, |k| Item {
+                key: shl(rel(k, major), b0 + b1) | shl(rel(k, middle), b0) | rel(k, minor),
+                idx: k as u32,
+            });
+            passes += radix_sort(&mut self.items, &mut self.spare, b0 + b1 + b2);
+        } else {
+            for (round, (axis, b)) in [(minor, b0), (middle, b1), (major, b2)]
+                .into_iter()
+                .enumerate()
+            {
+                if round == 0 {
+                    threads::map_into(par, &mut self.items, |k| Item {
+                        key: rel(k, axis),
+                        idx: k as u32,
+                    });
+                } else {
+                    for item in &mut self.items {
+                        item.key = rel(item.idx as usize, axis);
+                    }
+                }
+                passes += radix_sort(&mut self.items, &mut self.spare, b);
+            }
+        }
+
+        // Sorted order and positions.
+        let items = &self.items;
+        self.order.resize(n, 0);
+        threads::map_into(par, &mut self.order, |k| {
+            global(items[k].idx as usize) as u32
+        });
+        let order = &self.order;
+        self.pos.resize(n, Vec3::zeros());
+        threads::map_into(par, &mut self.pos, |k| x[order[k] as usize]);
+
+        // Cells: runs of equal coordinates.
+        self.keys.clear();
+        self.cells.clear();
+        let permuted = |c: &[i64; 3]| [c[minor], c[middle], c[major]];
+        for (k, item) in self.items.iter().enumerate() {
+            let key = permuted(&self.coords[item.idx as usize]);
+            if self.keys.last() != Some(&key) {
+                self.keys.push(key);
+                self.cells.push(Cell {
+                    start: k as u32,
+                    ..Cell::default()
+                });
+            }
+            if let Some(cell) = self.cells.last_mut() {
+                cell.end = k as u32 + 1;
+            }
+        }
+        self.link_neighbours();
+        self.cut_slabs();
+
+        self.stats = GridStats {
+            particles: n,
+            cells: self.cells.len(),
+            max_occupancy: self
+                .cells
+                .iter()
+                .map(|c| (c.end - c.start) as usize)
+                .max()
+                .unwrap_or(0),
+            slabs: self.slabs.len(),
+            sort_passes: passes,
+        };
+    }
+
+    /// Find each cell's forward neighbours (module docs, "half shell").
+    fn link_neighbours(&mut self) {
+        const ROWS: [(i64, i64); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+        let keys = &self.keys;
+        let count = keys.len();
+        let mut cursor = [0usize; 4];
+        for ci in 0..count {
+            let [m0, m1, m2] = keys[ci];
+            let cell_end = self.cells[ci].end;
+            let next_in_row = ci + 1 < count && {
+                let [n0, n1, n2] = keys[ci + 1];
+                n1 == m1 && n2 == m2 && m0.checked_add(1) == Some(n0)
+            };
+            let tail = if next_in_row {
+                self.cells[ci + 1].end
+            } else {
+                cell_end
+            };
+            let mut rows = [Span::default(); 4];
+            for (r, &(d1, d2)) in ROWS.iter().enumerate() {
+                let (Some(r1), Some(r2)) = (m1.checked_add(d1), m2.checked_add(d2)) else {
+                    continue;
+                };
+                let first = [m0.saturating_sub(1), r1, r2];
+                let last = [m0.saturating_add(1), r1, r2];
+                let c = &mut cursor[r];
+                while *c < count && key_less(&keys[*c], &first) {
+                    *c += 1;
+                }
+                let mut end = *c;
+                while end < count && !key_less(&last, &keys[end]) {
+                    end += 1;
+                }
+                if end > *c {
+                    rows[r] = Span {
+                        lo: self.cells[*c].start,
+                        hi: self.cells[end - 1].end,
+                    };
+                }
+            }
+            let cell = &mut self.cells[ci];
+            cell.tail = tail;
+            cell.rows = rows;
+        }
+    }
+
+    /// Group the layers into slabs of about [`SLAB_PARTICLES`] particles.
+    fn cut_slabs(&mut self) {
+        self.slabs.clear();
+        let mut first = 0usize;
+        while first < self.cells.len() {
+            let start = self.cells[first].start;
+            let mut last = first;
+            loop {
+                // Take the whole layer of cell `last`.
+                let layer = self.keys[last][2];
+                while last + 1 < self.cells.len() && self.keys[last + 1][2] == layer {
+                    last += 1;
+                }
+                let filled = (self.cells[last].end - start) as usize >= SLAB_PARTICLES;
+                if filled || last + 1 == self.cells.len() {
+                    break;
+                }
+                last += 1;
+            }
+            let write_hi = self.cells[first..=last]
+                .iter()
+                .flat_map(|c| c.rows.iter().map(|r| r.hi).chain([c.tail]))
+                .max()
+                .unwrap_or(start);
+            self.slabs.push(Slab {
+                cells: Span {
+                    lo: first as u32,
+                    hi: last as u32 + 1,
+                },
+                write: Span {
+                    lo: start,
+                    hi: write_hi,
+                },
+            });
+            first = last + 1;
+        }
+        debug_assert!(self
+            .slabs
+            .windows(3)
+            .all(|w| w[0].write.hi <= w[2].write.lo));
+    }
+}
+
+/// Lexicographic order of permuted cell keys, major axis first.
+#[inline]
+fn key_less(a: &[i64; 3], b: &[i64; 3]) -> bool {
+    (a[2], a[1], a[0]) < (b[2], b[1], b[0])
+}
+
+/// The exact `⌊x/h⌋` (see the module docs), saturated to `i64`.
+#[inline]
+pub(crate) fn cell_coord(x: f64, h: f64) -> i64 {
+    const EXACT_LIMIT: f64 = 4_503_599_627_370_496.0; // 2⁵²
+    const SLACK: f64 = 1.0 / 1_125_899_906_842_624.0; // 2⁻⁵⁰
+    let q = x / h;
+    if q.is_nan() || q.abs() >= EXACT_LIMIT {
+        // Huge or infinite: saturating conversion (NaN becomes 0).
+        return q as i64;
+    }
+    let mut k = q.floor();
+    // `q − k` is exact; |q − x/h| ≤ ½ ulp(q), far below the slack.
+    let frac = q - k;
+    let slack = (q.abs() + 1.0) * SLACK;
+    if frac <= slack || frac >= 1.0 - slack {
+        // Within rounding of a boundary: decide k h ≤ x < (k + 1) h exactly.
+        if k.mul_add(h, -x) > 0.0 {
+            k -= 1.0;
+        } else if (k + 1.0).mul_add(h, -x) <= 0.0 {
+            k += 1.0;
+        }
+    }
+    k as i64
+}
+
+/// Stable LSD radix sort of `items` by the low `bits` bits of their keys;
+/// returns the number of passes.
+fn radix_sort(items: &mut Vec<Item>, spare: &mut Vec<Item>, bits: u32) -> u32 {
+    const RADIX: usize = 1 << DIGIT;
+    let mut passes = 0;
+    let mut shift = 0;
+    let mut count = [0u32; RADIX];
+    spare.resize(items.len(), Item::default());
+    while shift < bits {
+        count.fill(0);
+        let digit = |it: &Item| ((it.key >> shift) as usize) & (RADIX - 1);
+        for it in items.iter() {
+            count[digit(it)] += 1;
+        }
+        // A digit shared by every key needs no pass.
+        if count.iter().any(|&c| c as usize == items.len()) {
+            shift += DIGIT;
+            continue;
+        }
+        let mut sum = 0;
+        for c in count.iter_mut() {
+            let here = *c;
+            *c = sum;
+            sum += here;
+        }
+        for it in items.iter() {
+            let d = digit(it);
+            spare[count[d] as usize] = *it;
+            count[d] += 1;
+        }
+        std::mem::swap(items, spare);
+        passes += 1;
+        shift += DIGIT;
+    }
+    passes
+}
+
+/// Require a positive, finite cutoff.
+pub(crate) fn check_cutoff(owner: &'static str, cutoff: f64) -> Result<(), SimError> {
+    if cutoff.is_finite() && cutoff > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::InvalidParameter {
+            owner,
+            parameter: "cutoff",
+            expected: "positive and finite",
+            value: cutoff,
+        })
+    }
+}
+
+/// Sorted positions are `u32`.
+fn check_count(n: usize) -> Result<(), SimError> {
+    if n <= u32::MAX as usize {
+        Ok(())
+    } else {
+        Err(SimError::InvalidParameter {
+            owner: "spatial grid",
+            parameter: "particle count",
+            expected: "at most 2³² − 1",
+            value: n as f64,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cell_coord_is_the_exact_floor_at_boundaries() {
+        let h = 0.1;
+        for k in -1000i64..1000 {
+            let x = k as f64 * h;
+            let c = cell_coord(x, h);
+            // c h ≤ x < (c + 1) h, decided exactly.
+            assert!((c as f64).mul_add(h, -x) <= 0.0, "x = {x}, c = {c}");
+            assert!(((c + 1) as f64).mul_add(h, -x) > 0.0, "x = {x}, c = {c}");
+            for y in [next_down(x), next_up(x)] {
+                let c = cell_coord(y, h);
+                assert!((c as f64).mul_add(h, -y) <= 0.0);
+                assert!(((c + 1) as f64).mul_add(h, -y) > 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn far_and_non_finite_coordinates_saturate() {
+        assert_eq!(cell_coord(1e300, 1.0), i64::MAX);
+        assert_eq!(cell_coord(-1e300, 1e-3), i64::MIN);
+        assert_eq!(cell_coord(f64::NAN, 1.0), 0);
+        assert_eq!(cell_coord(3e15, 1.0), 3_000_000_000_000_000);
+    }
+
+    #[test]
+    fn radix_sort_is_stable() {
+        let mut items: Vec<Item> = (0..5000u32)
+            .map(|i| Item {
+                key: u64::from((i * 7919) % 13) << 20,
+                idx: i,
+            })
+            .collect();
+        let mut spare = Vec::new();
+        radix_sort(&mut items, &mut spare, 24);
+        assert!(items
+            .windows(2)
+            .all(|w| (w[0].key, w[0].idx) < (w[1].key, w[1].idx)));
+    }
+
+    fn next_up(x: f64) -> f64 {
+        if x == 0.0 {
+            return f64::from_bits(1);
+        }
+        f64::from_bits(if x > 0.0 {
+            x.to_bits() + 1
+        } else {
+            x.to_bits() - 1
+        })
+    }
+
+    fn next_down(x: f64) -> f64 {
+        -next_up(-x)
+    }
+}
