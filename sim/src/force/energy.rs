@@ -167,10 +167,11 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
         let (x, v) = self.gather(ctx);
         let (e, h) = self.constraint.eval_second(&x, &v, ctx.t);
         let mut s = [0.0; D];
-        for k in 0..D {
-            s[k] = -self.ks * e.c[k] - self.kd * e.cdot[k];
+        for (k, sk) in s.iter_mut().enumerate() {
+            *sk = -self.ks * e.c[k] - self.kd * e.cdot[k];
         }
         // Block (i, j) of ∂f/∂x and ∂f/∂v.
+        #[allow(clippy::needless_range_loop)] // k indexes four parallel arrays
         let block = |i: usize, j: usize| {
             let mut kx = Matrix3::zeros();
             let mut kv = Matrix3::zeros();

@@ -198,7 +198,7 @@ impl<I: Integrator> Integrator for Guarded<I> {
         self.kinetic = before;
         if let (Some(bound), Some(reference)) = (self.bound, self.reference) {
             let energy = sys.energy().total();
-            if !(energy <= reference + bound) {
+            if energy.is_nan() || energy > reference + bound {
                 let particle = Self::worst(&self.growth);
                 self.restore(sys, t0)?;
                 return Err(SimError::BlowUp {

@@ -230,7 +230,7 @@ impl Solver {
             a.mul_vec(c, q);
             filter.apply(q);
             let curvature = dot(c, q);
-            if !(curvature > 0.0) || !delta.is_finite() {
+            if curvature.is_nan() || curvature <= 0.0 || !delta.is_finite() {
                 return (it, false); // breakdown: indefinite or non-symmetric system
             }
             let alpha = delta / curvature;
