@@ -301,11 +301,13 @@ pub fn write_gif(path: &Path, run: &RunResult, max_frames: usize) -> Result<usiz
                 c.set(x, y, col);
             }
         }
-        let mut frame = gif::Frame::default();
-        frame.width = W;
-        frame.height = H;
-        frame.delay = delay;
-        frame.buffer = std::borrow::Cow::Owned(c.px);
+        let frame = gif::Frame {
+            width: W,
+            height: H,
+            delay,
+            buffer: std::borrow::Cow::Owned(c.px),
+            ..gif::Frame::default()
+        };
         enc.write_frame(&frame).map_err(|e| e.to_string())?;
     }
     Ok(picked.len())

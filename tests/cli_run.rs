@@ -127,20 +127,14 @@ fn resume_reproduces_the_uninterrupted_run() {
     // --no-pictures writes only the summary; compare a full run instead.
     let full = tmp("resume-full");
     let resumed = tmp("resume-resumed");
-    for (args, dir) in [(
-        vec![
-            "run",
-            "examples/scenes/rope_motor.ron",
-            "--duration",
-            "0.3",
-            "--checkpoint-every",
-            "100",
-        ],
-        &full,
-    )] {
-        let o = bin().args(args).arg("--out").arg(dir).output().unwrap();
-        assert!(o.status.success());
-    }
+    let o = bin()
+        .arg("run")
+        .arg(scene("rope_motor.ron"))
+        .args(["--duration", "0.3", "--checkpoint-every", "100", "--out"])
+        .arg(&full)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = bin()
         .args(["run", "--resume"])
         .arg(full.join("checkpoint-00000100.ron"))

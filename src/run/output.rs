@@ -39,7 +39,7 @@ pub fn summary(run: &RunResult) -> String {
         "—".into()
     };
     let rows = [
-        ("integrator", format!("{}", s.integrator.name)),
+        ("integrator", s.integrator.name.clone()),
         ("dt (s)", format!("{}", s.integrator.dt)),
         ("final time (s)", format!("{}", run.time)),
         ("steps", format!("{} of {}", run.steps, run.total_steps)),
