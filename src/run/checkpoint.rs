@@ -13,6 +13,16 @@
 //! first evaluation after resuming (a first-same-as-last method evaluates
 //! the derivative at the committed state, which is the value it would have
 //! reused), controlled particles' positions (functions of time).
+//!
+//! Known limits (the runtime exposes no hook for them yet): velocity
+//! Verlet caches its acceleration evaluated at the *predicted* velocity,
+//! which a resumed run re-evaluates at the committed one, so with
+//! velocity-dependent forces (damping, drag) a Verlet resume differs in the
+//! last bits; and DOPRI5's PI controller remembers the previous step's
+//! error, which is not restored (exact while that error sits at its floor
+//! `10⁻⁴`, as it does when output intervals clip the steps). Every other
+//! method resumes bit-identically (tested for RK4, symplectic Euler, DOP853,
+//! and RK4 with collisions).
 
 use crate::scene::Scene;
 use crate::stepper::Memory;

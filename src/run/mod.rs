@@ -172,7 +172,12 @@ pub fn passes(sys: &ParticleSystem, stepper: &Stepper) -> Vec<(String, String)> 
         ("spatial grid".into(), "off (no pair interactions)".into()),
         (
             "second derivatives".into(),
-            format!("off ({} is explicit)", stepper.name()),
+            // The implicit methods assemble the force Jacobians every step.
+            if matches!(stepper.name(), "backward-euler" | "implicit-midpoint") {
+                format!("on ({} assembles ∂f/∂x, ∂f/∂v)", stepper.name())
+            } else {
+                format!("off ({} is explicit)", stepper.name())
+            },
         ),
         ("controllers".into(), format!("{}", sys.controls().count())),
     ]
