@@ -230,15 +230,20 @@ fn a_singular_force_is_refused_and_names_the_force() {
             .unwrap()
             .step(&mut s, 1e-3)
             .unwrap_err();
-        assert_eq!(
-            err,
+        // The error names the force, its particles, and the time of the
+        // evaluation that failed: the step's start, or a later stage
+        // (implicit methods evaluate at the end of the step).
+        match err {
             SimError::SingularForce {
-                force: "spring",
-                particles: vec![0, 1],
-                time: 0.0
-            },
-            "{name}"
-        );
+                force,
+                particles,
+                time,
+            } => {
+                assert_eq!((force, particles), ("spring", vec![0, 1]), "{name}");
+                assert!((0.0..=1e-3).contains(&time), "{name}: time {time}");
+            }
+            other => panic!("{name}: {other}"),
+        }
         assert_eq!(s.positions(), sys.positions());
         assert_eq!(s.time(), 0.0);
     }
@@ -255,16 +260,35 @@ fn a_blown_up_step_is_refused_and_keeps_the_last_finite_state() {
         .unwrap();
     sys.add_force(DampedSpring::new(0, 1, 0.5, 1e300, 0.0))
         .unwrap();
+    // Implicit methods are unconditionally stable: they may go on without
+    // error, but must then stay finite.
+    let implicit = ["backward-euler", "implicit-midpoint"];
     for name in phasespace::integrate::NAMES {
         let mut s = sys.clone();
         let mut integrator = phasespace::integrate::by_name(name).unwrap();
         let mut last = (s.positions().to_vec(), s.velocities().to_vec(), s.time());
-        let err = loop {
+        let mut outcome = None;
+        for _ in 0..100 {
             match integrator.step(&mut s, 1.0) {
                 Ok(()) => last = (s.positions().to_vec(), s.velocities().to_vec(), s.time()),
-                Err(e) => break e,
+                Err(e) => {
+                    outcome = Some(e);
+                    break;
+                }
             }
-            assert!(s.time() < 100.0, "{name}: never blew up");
+        }
+        let Some(err) = outcome else {
+            assert!(
+                implicit.contains(name),
+                "{name}: an explicit method never blew up"
+            );
+            assert!(
+                s.positions()
+                    .iter()
+                    .all(|p| p.iter().all(|e| e.is_finite())),
+                "{name}"
+            );
+            continue;
         };
         assert!(
             matches!(
