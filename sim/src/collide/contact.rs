@@ -77,7 +77,10 @@ impl ColliderSet {
         let mut contacts = [0usize; MAX_CONTACTS];
         let slip = |i: usize| self.slip.get(i).copied().flatten();
         for (i, fi) in f.iter_mut().enumerate() {
-            if inv_mass[i] == 0.0 {
+            // Fast path: off every plane (the common case), one dot product
+            // per plane.
+            let near = |pl: &super::PlaneCollider| pl.distance(&x[i]).abs() <= s.tolerance;
+            if inv_mass[i] == 0.0 || !self.planes.iter().any(near) {
                 continue;
             }
             let mut count = 0;

@@ -431,8 +431,14 @@ impl<I: Integrator> Colliding<I> {
     fn scan(&self, sys: &ParticleSystem, span: f64) -> Option<Candidate> {
         let s = &self.settings;
         let mut best: Option<Candidate> = None;
+        let coulomb = self
+            .planes
+            .iter()
+            .any(|p| matches!(p.friction(), Friction::Coulomb { .. }));
         for (i, chunk) in self.y0.chunks_exact(6).enumerate() {
-            if sys.inv_mass[i] == 0.0 {
+            // Fast path: inside every plane and no Coulomb plane to stop on.
+            let inside = |p: &PlaneCollider| p.distance(&sys.x[i]) >= -s.tolerance;
+            if sys.inv_mass[i] == 0.0 || (!coulomb && self.planes.iter().all(inside)) {
                 continue;
             }
             let x0 = Vec3::new(chunk[0], chunk[1], chunk[2]);
