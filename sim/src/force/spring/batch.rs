@@ -283,9 +283,15 @@ struct State<'a> {
 /// particle `base`.
 type Out<'a> = [&'a mut [f64]; 3];
 
-/// How a chunk computes `1/√q` for its lanes.
+/// How a chunk computes `1/√q` for its lanes, and `a b + c`.
 trait InvSqrt {
     fn inv_sqrt<const W: usize>(q: [f64; W]) -> [f64; W];
+
+    /// `a b + c`: fused (one rounding) where the instruction set has it.
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
 }
 
 /// `1/√q` exactly as the scalar law computes it.
@@ -321,10 +327,16 @@ impl InvSqrt for Estimate {
         }
         for _ in 0..2 {
             for (y, q) in y.iter_mut().zip(&q) {
-                *y *= 1.5 - 0.5 * q * *y * *y;
+                *y *= (-0.5 * q).mul_add(*y * *y, 1.5);
             }
         }
         y
+    }
+
+    /// AVX-512F implies FMA: one `vfmadd` instruction.
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
     }
 }
 
@@ -426,16 +438,22 @@ fn chunk<S: InvSqrt, const W: usize>(run: &Run, k: usize, st: &State) -> [[f64; 
         l[0][i] = xa[i] - xb[i];
         l[1][i] = ya[i] - yb[i];
         l[2][i] = za[i] - zb[i];
-        q[i] = l[0][i] * l[0][i] + l[1][i] * l[1][i] + l[2][i] * l[2][i];
+        q[i] = S::mul_add(
+            l[2][i],
+            l[2][i],
+            S::mul_add(l[1][i], l[1][i], l[0][i] * l[0][i]),
+        );
     }
     let inv = S::inv_sqrt(q);
     let mut s = [[0.0; W]; 3];
+    // −ks (L − r) − kd l̇·l / L, as −ks L + ks r − (kd l̇·l) / L.
+    let (nks, ksr, nkd) = (-run.ks, run.ks * run.rest, -run.kd);
     for i in 0..W {
         let length = q[i] * inv[i];
         let (dx, dy, dz) = (uxa[i] - uxb[i], uya[i] - uyb[i], uza[i] - uzb[i]);
-        let ldot = dx * l[0][i] + dy * l[1][i] + dz * l[2][i];
-        let mag = run.ks * (length - run.rest) + run.kd * ldot * inv[i];
-        let c = -mag * inv[i];
+        let ldot = S::mul_add(dz, l[2][i], S::mul_add(dy, l[1][i], dx * l[0][i]));
+        let neg_mag = S::mul_add(nkd * ldot, inv[i], S::mul_add(nks, length, ksr));
+        let c = neg_mag * inv[i];
         s[0][i] = l[0][i] * c;
         s[1][i] = l[1][i] * c;
         s[2][i] = l[2][i] * c;
