@@ -676,22 +676,6 @@ impl<I: Integrator> Integrator for Colliding<I> {
     }
 }
 
-/// Boxed integrators (from [`by_name`](crate::integrate::by_name)) are
-/// integrators too, so `Colliding<Box<dyn Integrator>>` works.
-impl<J: Integrator + ?Sized> Integrator for Box<J> {
-    fn name(&self) -> &'static str {
-        (**self).name()
-    }
-
-    fn order(&self) -> u32 {
-        (**self).order()
-    }
-
-    fn step(&mut self, sys: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
-        (**self).step(sys, dt)
-    }
-}
-
 /// Forget the sliding directions of the step.
 fn clear_sliding(sys: &mut ParticleSystem) {
     if let Some(set) = sys.colliders.as_deref_mut() {

@@ -76,6 +76,23 @@ pub trait Integrator: Send {
     }
 }
 
+/// A boxed integrator (what [`by_name`] returns) is an integrator, so
+/// wrappers generic over `I: Integrator` (collisions, the blow-up guard)
+/// accept one chosen at run time.
+impl<J: Integrator + ?Sized> Integrator for Box<J> {
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+
+    fn order(&self) -> u32 {
+        (**self).order()
+    }
+
+    fn step(&mut self, system: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
+        (**self).step(system, dt)
+    }
+}
+
 /// The names [`by_name`] accepts.
 pub const NAMES: &[&str] = &[
     "euler",
