@@ -36,6 +36,10 @@ pub mod report;
 pub mod run;
 pub use phasespace_sim::*;
 
+// The interactive viewer (feature `viewer`, `phasespace view`).
+#[cfg(feature = "viewer")]
+pub mod viewer;
+
 /// What most programs need: `use phasespace::prelude::*;`.
 pub mod prelude {
     pub use phasespace_macros::constraint;

@@ -1,0 +1,515 @@
+//! Interaction tests of the viewer, driving the real UI code headless
+//! through egui_kittest: pointer and key events go in, one
+//! [`ViewerApp::ui`] call per frame, exactly as in the window.
+//!
+//! Each test states the property it checks: what a click, a drag, a grab
+//! or a key press must do to the scene, checked against independent
+//! references (the cursor's world position, the particles' live
+//! distance, the closed-form motion of a critically damped spring).
+//!
+//! Run with `cargo test --release --features viewer-tests --test viewer_interaction`.
+#![cfg(feature = "viewer-tests")]
+
+use egui::{Key, Modifiers, PointerButton, Pos2};
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use phasespace::sim::Vec3;
+use phasespace::viewer::model::Control;
+use phasespace::viewer::{Tool, ViewerApp};
+
+/// A 1200×800 window at 60 frames per second.
+fn harness(app: ViewerApp) -> Harness<'static, ViewerApp> {
+    Harness::builder()
+        .with_size(egui::vec2(1200.0, 800.0))
+        .with_step_dt(1.0 / 60.0)
+        .build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app)
+}
+
+fn press(h: &mut Harness<'_, ViewerApp>, p: Pos2, button: PointerButton, modifiers: Modifiers) {
+    h.hover_at(p);
+    h.event(egui::Event::PointerButton {
+        pos: p,
+        button,
+        pressed: true,
+        modifiers,
+    });
+    h.step();
+}
+
+fn release(h: &mut Harness<'_, ViewerApp>, p: Pos2, button: PointerButton, modifiers: Modifiers) {
+    h.event(egui::Event::PointerButton {
+        pos: p,
+        button,
+        pressed: false,
+        modifiers,
+    });
+    h.step();
+}
+
+fn click(h: &mut Harness<'_, ViewerApp>, p: Pos2) {
+    press(h, p, PointerButton::Primary, Modifiers::NONE);
+    release(h, p, PointerButton::Primary, Modifiers::NONE);
+}
+
+/// A click with Ctrl held (the modifier state arrives as egui sees it from
+/// a real keyboard: a modifiers change, then the button events).
+fn ctrl_click(h: &mut Harness<'_, ViewerApp>, p: Pos2) {
+    h.event(egui::Event::ModifiersChanged(Modifiers::COMMAND));
+    press(h, p, PointerButton::Primary, Modifiers::COMMAND);
+    release(h, p, PointerButton::Primary, Modifiers::COMMAND);
+    h.event(egui::Event::ModifiersChanged(Modifiers::NONE));
+    h.step();
+}
+
+/// Move the pointer from `a` to `b` in `n` frames, button held.
+fn move_to(h: &mut Harness<'_, ViewerApp>, a: Pos2, b: Pos2, n: usize) {
+    for k in 1..=n {
+        h.hover_at(a + (b - a) * (k as f32 / n as f32));
+        h.step();
+    }
+}
+
+fn drag(h: &mut Harness<'_, ViewerApp>, a: Pos2, b: Pos2) {
+    press(h, a, PointerButton::Primary, Modifiers::NONE);
+    move_to(h, a, b, 8);
+    release(h, b, PointerButton::Primary, Modifiers::NONE);
+}
+
+fn view_center(h: &Harness<'_, ViewerApp>) -> Pos2 {
+    h.state().view_rect().expect("the view was drawn").center()
+}
+
+/// An empty scene without gravity and drag, so that nothing moves unless
+/// the test moves it.
+fn still_scene() -> ViewerApp {
+    let mut app = ViewerApp::empty();
+    app.set_forces(0.0, 0.0).unwrap();
+    app.history.clear();
+    app
+}
+
+/// A click on empty space adds one particle, at the world point under the
+/// cursor, at rest, in both the model and the running system.
+#[test]
+fn click_adds_particle_under_cursor() {
+    let mut h = harness(ViewerApp::empty());
+    let p = view_center(&h) + egui::vec2(120.0, -80.0);
+    let expected = h.state().world_at(p).unwrap();
+    click(&mut h, p);
+    let app = h.state();
+    assert_eq!(app.model.particles().len(), 1);
+    let x = app.runner.system().positions()[0];
+    assert!(
+        (x - expected).norm() < 1e-9,
+        "particle at {x}, cursor at {expected}"
+    );
+    assert_eq!(app.runner.system().velocities()[0], Vec3::zeros());
+    // A second click elsewhere adds a second one.
+    click(&mut h, p + egui::vec2(-200.0, 50.0));
+    assert_eq!(h.state().model.particles().len(), 2);
+}
+
+/// A drag from one particle to another adds a spring whose rest length is
+/// the particles' *current* distance: here after the scene has fallen under
+/// gravity for a while, so it differs from their initial distance.
+#[test]
+fn drag_adds_spring_with_current_distance_as_rest_length() {
+    let mut h = harness(ViewerApp::empty());
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-150.0, 0.0));
+    click(&mut h, c + egui::vec2(150.0, -60.0));
+    // Fix the first particle, let the second fall, then pause.
+    let a = h.state().screen_of(0).unwrap();
+    ctrl_click(&mut h, a);
+    h.key_press(Key::Space);
+    h.run_steps(10);
+    h.key_press(Key::Space);
+    h.step();
+    let app = h.state();
+    assert!(!app.runner.running);
+    let x = app.runner.system().positions();
+    let current = (x[0] - x[1]).norm();
+    let initial = (app.model.particles()[0].x - app.model.particles()[1].x).norm();
+    assert!((current - initial).abs() > 1e-3, "the scene did not move");
+    let (from, to) = (app.screen_of(0).unwrap(), app.screen_of(1).unwrap());
+    drag(&mut h, from, to);
+    let app = h.state();
+    let springs: Vec<_> = app.model.springs().copied().collect();
+    assert_eq!(springs.len(), 1, "one spring");
+    assert_eq!((springs[0].a, springs[0].b), (0, 1));
+    assert!(
+        (springs[0].rest - current).abs() < 1e-12,
+        "rest {} vs current distance {current}",
+        springs[0].rest
+    );
+    assert_eq!(
+        app.model.particles().len(),
+        2,
+        "no particle added by the drag"
+    );
+    // The running system has the spring too, at rest: no elastic energy.
+    let e = app.runner.system().energy();
+    assert!(e.elastic.abs() < 1e-9, "elastic energy {}", e.elastic);
+}
+
+/// A grab pulls the particle through the damped mouse spring: it is never
+/// set to the cursor (after one frame it has moved only a little), and it
+/// approaches the cursor as a critically damped oscillator does,
+/// `|x(t) − p| = d (1 + ωt) e^{−ωt}`, with `ω` the grab setting.
+#[test]
+fn grab_pulls_particle_through_mouse_spring() {
+    let mut h = harness(still_scene());
+    let c = view_center(&h);
+    click(&mut h, c);
+    h.state_mut().tool = Tool::Grab;
+    let start = h.state().runner.system().positions()[0];
+    let p0 = h.state().screen_of(0).unwrap();
+    press(&mut h, p0, PointerButton::Primary, Modifiers::NONE);
+    let target_px = p0 + egui::vec2(150.0, -100.0);
+    move_to(&mut h, p0, target_px, 5);
+    // Let the pointer come to rest (egui's pointer velocity decays to 0).
+    h.run_steps(20);
+    let app = h.state();
+    let target = app.world_at(target_px).unwrap();
+    let m = *app.runner.grabbed().expect("a grab is active");
+    assert_eq!(m.particle, 0);
+    assert!(
+        (m.target - target).norm() < 1e-9,
+        "target {} vs cursor {target}",
+        m.target
+    );
+    assert_eq!(m.target_velocity, Vec3::zeros());
+    assert_eq!(
+        app.runner.system().positions()[0],
+        start,
+        "paused: the grab alone moves nothing"
+    );
+    let d = (target - start).norm();
+    let omega = app.settings.grab_omega;
+    // Run (Space, with the button still held) and watch.
+    h.key_press(Key::Space);
+    // Two references for the remaining fraction r = |x − p|/d: the closed
+    // form of the continuous spring, and the scene's integrator
+    // (symplectic Euler) applied by hand to the same 1-D equation
+    // r'' = −ω² r − 2ω r', step by step.
+    let dt = h.state().runner.dt();
+    let (mut r, mut rdot, mut steps) = (1.0f64, 0.0f64, 0usize);
+    let mut worst: f64 = 0.0;
+    let mut worst_discrete: f64 = 0.0;
+    let mut first_frame = None;
+    for _ in 0..40 {
+        h.step();
+        let app = h.state();
+        let t = app.runner.system().time();
+        let x = app.runner.system().positions()[0];
+        let remaining = (x - target).norm() / d;
+        first_frame.get_or_insert((t, remaining));
+        let closed = (1.0 + omega * t) * (-omega * t).exp();
+        worst = worst.max((remaining - closed).abs());
+        while (steps as f64) * dt < t - 0.5 * dt {
+            rdot += dt * (-omega * omega * r - 2.0 * omega * rdot);
+            r += dt * rdot;
+            steps += 1;
+        }
+        worst_discrete = worst_discrete.max((remaining - r).abs());
+    }
+    assert!(
+        worst_discrete < 1e-9,
+        "deviation from symplectic Euler on the mouse spring: {worst_discrete}"
+    );
+    // The first frames (the Space press and release, then one more: 50 ms)
+    // moved the particle only part of the way: a spring pulls, nothing
+    // teleports.
+    let (t1, first) = first_frame.unwrap();
+    assert!(t1 <= 0.051, "first look at t = {t1}");
+    assert!(
+        first > 0.5,
+        "moved {:.1} % of the way by t = {t1}: a teleport",
+        100.0 * (1.0 - first)
+    );
+    assert!(first < 0.99, "did not move by t = {t1}");
+    // A first-order method's global error here is O(h ω); h ω = 0.02.
+    assert!(
+        worst < 0.5 * omega * dt,
+        "deviation from the critically damped closed form: {worst}"
+    );
+    let app = h.state();
+    let x = app.runner.system().positions()[0];
+    assert!(
+        (x - target).norm() < 0.05 * d,
+        "after 40 frames still {} m away",
+        (x - target).norm()
+    );
+    release(&mut h, target_px, PointerButton::Primary, Modifiers::NONE);
+    assert!(h.state().runner.grabbed().is_none(), "release lets go");
+}
+
+/// Ctrl-click toggles a particle fixed: while fixed it does not move under
+/// gravity (a free neighbour falls), after a second Ctrl-click it falls too.
+#[test]
+fn ctrl_click_fixes_and_frees() {
+    let mut h = harness(ViewerApp::empty());
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-100.0, 0.0));
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    let p = h.state().screen_of(0).unwrap();
+    ctrl_click(&mut h, p);
+    let app = h.state();
+    assert_eq!(app.model.particles()[0].control, Control::Fixed);
+    assert!(app.runner.system().is_controlled(0));
+    assert_eq!(
+        app.model.particles().len(),
+        2,
+        "a modifier-click adds nothing"
+    );
+    let before = app.runner.system().positions().to_vec();
+    h.key_press(Key::Space);
+    h.run_steps(10);
+    let x = h.state().runner.system().positions().to_vec();
+    assert_eq!(x[0], before[0], "the fixed particle moved");
+    assert!(
+        x[1].y < before[1].y - 1e-3,
+        "the free particle did not fall"
+    );
+    h.key_press(Key::Space);
+    h.step();
+    let p = h.state().screen_of(0).unwrap();
+    ctrl_click(&mut h, p);
+    let app = h.state();
+    assert_eq!(app.model.particles()[0].control, Control::Free);
+    assert!(!app.runner.system().is_controlled(0));
+    let y0 = app.runner.system().positions()[0].y;
+    h.key_press(Key::Space);
+    h.run_steps(10);
+    assert!(
+        h.state().runner.system().positions()[0].y < y0 - 1e-3,
+        "freed particle does not fall"
+    );
+}
+
+/// Undo reverts the last edit (Ctrl+Z and the Undo button), redo repeats
+/// it, and several edits undo in reverse order.
+#[test]
+fn undo_and_redo_edits() {
+    let mut h = harness(still_scene());
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-100.0, 0.0));
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    let (a, b) = (
+        h.state().screen_of(0).unwrap(),
+        h.state().screen_of(1).unwrap(),
+    );
+    drag(&mut h, a, b);
+    assert_eq!(h.state().model.spring_count(), 1);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(
+        h.state().model.spring_count(),
+        0,
+        "Ctrl+Z undoes the spring"
+    );
+    assert_eq!(h.state().model.particles().len(), 2);
+    h.get_by_label("Undo").click();
+    h.step();
+    h.step();
+    assert_eq!(
+        h.state().model.particles().len(),
+        1,
+        "the Undo button undoes a particle"
+    );
+    assert_eq!(
+        h.state().runner.system().len(),
+        1,
+        "the running system follows"
+    );
+    h.get_by_label("Redo").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().model.particles().len(), 2, "redo");
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Y);
+    h.step();
+    assert_eq!(h.state().model.spring_count(), 1, "redo the spring");
+}
+
+/// Delete removes a particle with its springs; undo brings both back.
+#[test]
+fn delete_tool_removes_particle_and_its_springs() {
+    let mut h = harness(still_scene());
+    let c = view_center(&h);
+    for dx in [-150.0, 0.0, 150.0] {
+        click(&mut h, c + egui::vec2(dx, 0.0));
+    }
+    for (i, j) in [(0, 1), (1, 2)] {
+        let (a, b) = (
+            h.state().screen_of(i).unwrap(),
+            h.state().screen_of(j).unwrap(),
+        );
+        drag(&mut h, a, b);
+    }
+    assert_eq!(h.state().model.spring_count(), 2);
+    let x2 = h.state().runner.system().positions()[2];
+    h.state_mut().tool = Tool::Delete;
+    let p = h.state().screen_of(1).unwrap();
+    click(&mut h, p);
+    let app = h.state();
+    assert_eq!(app.model.particles().len(), 2);
+    assert_eq!(app.model.spring_count(), 0);
+    assert_eq!(
+        app.runner.system().positions()[1],
+        x2,
+        "the last particle moved down an index"
+    );
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(h.state().model.spring_count(), 2);
+}
+
+/// Save writes the scene in the format of `phasespace run`; loading it
+/// gives back the same scene (particles, springs, fixed particle, motor,
+/// plane, settings) and the same system.
+#[test]
+fn save_then_load_round_trip() {
+    let mut h = harness(ViewerApp::empty());
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-150.0, -100.0));
+    click(&mut h, c + egui::vec2(0.0, -100.0));
+    click(&mut h, c + egui::vec2(150.0, -50.0));
+    let (a, b) = (
+        h.state().screen_of(0).unwrap(),
+        h.state().screen_of(1).unwrap(),
+    );
+    drag(&mut h, a, b);
+    ctrl_click(&mut h, a);
+    h.state_mut().tool = Tool::Motor;
+    let p2 = h.state().screen_of(2).unwrap();
+    drag(&mut h, p2, p2 + egui::vec2(-40.0, 0.0));
+    h.state_mut().tool = Tool::Plane;
+    drag(
+        &mut h,
+        c + egui::vec2(-300.0, 200.0),
+        c + egui::vec2(300.0, 200.0),
+    );
+    let dir = std::env::temp_dir().join(format!("phasespace-viewer-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("built.ron");
+    h.state_mut().path = file.display().to_string();
+    h.get_by_label("Save").click();
+    h.step();
+    h.step();
+    assert!(file.exists(), "status: {:?}", h.state().status);
+    let saved = h.state().model.clone();
+    let text = std::fs::read_to_string(&file).unwrap();
+    for kind in [
+        "Particle(",
+        "Spring(",
+        "Fixed(",
+        "Motor(",
+        "Plane(",
+        "Gravity(",
+    ] {
+        assert!(text.contains(kind), "{kind} missing in\n{text}");
+    }
+    // The file loads with the scene module (as `phasespace run` does) …
+    let loaded = phasespace::scene::load(&file).expect("the saved file loads");
+    assert_eq!(&loaded.scene.elements, &saved.scene().elements);
+    // … and through the viewer's Load button, after clearing the scene.
+    h.get_by_label("New").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().model.particles().len(), 0);
+    h.get_by_label("Load").click();
+    h.step();
+    h.step();
+    let app = h.state();
+    assert_eq!(app.model.scene(), saved.scene(), "status: {:?}", app.status);
+    assert_eq!(app.model.particles()[0].control, Control::Fixed);
+    assert!(matches!(
+        app.model.particles()[2].control,
+        Control::Circle { .. }
+    ));
+    assert_eq!(app.model.planes().len(), 1);
+    let fresh = saved.build().unwrap();
+    assert_eq!(app.runner.system().positions(), fresh.positions());
+    assert_eq!(app.runner.system().planes(), fresh.planes());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A blow-up pauses the simulation and shows the runtime's message, and
+/// the system keeps its last finite state.
+#[test]
+fn blow_up_pauses_with_message() {
+    let mut app = ViewerApp::empty();
+    app.set_integrator("euler").unwrap();
+    app.set_dt(0.01).unwrap();
+    app.settings.ks = 1e9;
+    app.settings.kd = 0.0;
+    let mut h = harness(app);
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-100.0, 0.0));
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    let (a, b) = (
+        h.state().screen_of(0).unwrap(),
+        h.state().screen_of(1).unwrap(),
+    );
+    drag(&mut h, a, b);
+    assert_eq!(h.state().model.spring_count(), 1);
+    // Hang the pair from the first particle: gravity stretches the spring.
+    ctrl_click(&mut h, a);
+    h.get_by_label("Run").click();
+    // Explicit Euler with h·ω = 0.01·√(2·10⁹) ≈ 450 grows the error ~450×
+    // per step: non-finite within a few hundred steps.
+    for _ in 0..200 {
+        h.step();
+        if !h.state().runner.running {
+            break;
+        }
+    }
+    let app = h.state();
+    assert!(
+        !app.runner.running,
+        "still running at t = {}",
+        app.runner.system().time()
+    );
+    let err = app.runner.error().expect("an error is kept").to_string();
+    h.step();
+    // The label shows the runtime's own message (get_by_label panics if
+    // there is no such label).
+    h.get_by_label(&format!("Paused: {err}"));
+    let sys = h.state().runner.system();
+    assert!(sys
+        .positions()
+        .iter()
+        .chain(sys.velocities())
+        .all(|v| v.iter().all(|e| e.is_finite())));
+    // Reset clears it and goes back to the start.
+    h.get_by_label("Reset").click();
+    h.step();
+    h.step();
+    assert!(h.state().runner.error().is_none());
+    assert_eq!(h.state().runner.system().time(), 0.0);
+}
+
+/// The fixed step is decoupled from the frame rate: a frame of `Δ` takes
+/// `⌊Δ/dt⌋` steps, never more than the cap, and a stall is not caught up.
+#[test]
+fn fixed_step_with_capped_substeps() {
+    let mut app = still_scene();
+    app.add_particle(Vec3::zeros()).unwrap();
+    app.runner.run();
+    app.runner.max_substeps = 10;
+    app.set_dt(1e-3).unwrap();
+    app.runner.advance(1.0 / 60.0);
+    assert_eq!(app.runner.stats().substeps, 10, "capped at 10 (16 wanted)");
+    assert!(app.runner.stats().behind);
+    app.runner.max_substeps = 100;
+    app.runner.advance(5.5e-3);
+    assert_eq!(app.runner.stats().substeps, 5);
+    app.runner.advance(10.0);
+    assert_eq!(
+        app.runner.stats().substeps,
+        100,
+        "a 10 s stall is not caught up"
+    );
+    let t = app.runner.system().time();
+    assert!((t - 0.115).abs() < 1e-12, "t = {t}");
+}
