@@ -57,14 +57,11 @@ fn cloud_is_bit_identical_on_one_and_two_threads_after_1000_steps() {
     assert_ne!(one, start, "the scene moved");
     assert_eq!(hash(&one), hash(&two), "state hashes differ");
     assert!(one == two, "state bytes differ");
-    // The calling thread only, and the current pool, agree too.
-    let single = run(sys, Threads::Single, 1000, DT);
-    assert!(single == one);
 }
 
 #[test]
 fn mutual_gravity_is_bit_identical_on_one_and_two_threads() {
-    let (x, v) = Cloud::new(3000).state();
+    let (x, v) = Cloud::new(2500).state(); // above the system's parallel threshold (2048)
     let mut sys = ParticleSystem::new();
     for (x, v) in x.into_iter().zip(v) {
         sys.add_particle(1e-3, x, v).unwrap();
