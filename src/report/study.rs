@@ -15,7 +15,8 @@
 //!
 //! ```text
 //! error = max_k max_i |x_i(t_k) − x_i^ref(t_k)|        (m)
-//! cost  = median wall time of `repeats` runs (s), and force evaluations
+//! cost  = median wall time of `repeats` runs (s; fewer once they add up to
+//!         over a second), and force evaluations
 //! ```
 //!
 //! The measured order of a fixed-step method is the least-squares slope of
@@ -215,10 +216,14 @@ pub fn max_error(a: &Trajectory, b: &Trajectory) -> f64 {
 pub fn measure(problem: &Problem, setting: &Setting, repeats: usize) -> Point {
     let mut walls = Vec::new();
     let mut last = (None, 0, 0.0);
+    let mut spent = 0.0;
     for _ in 0..repeats.max(1) {
         last = trajectory(problem, setting);
         walls.push(last.2);
-        if last.0.is_none() {
+        spent += last.2;
+        // A failed run is not repeated, and nor is one costing over a
+        // second: its timing noise is small next to its cost.
+        if last.0.is_none() || spent > 1.0 {
             break;
         }
     }
