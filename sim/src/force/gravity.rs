@@ -1,6 +1,7 @@
 //! Uniform gravity (reference §4.1): `fᵢ = mᵢ g` on every particle.
 //!
-//! Its potential is `E = −Σᵢ mᵢ g·xᵢ`; it has no Jacobian.
+//! Its potential is `E = −Σᵢ mᵢ g·xᵢ`; its Jacobians `∂f/∂x` and `∂f/∂v`
+//! are zero, so it adds no block to an implicit solve.
 
 use super::{Force, ForceContext, PotentialKind};
 use crate::{SimError, Vec3};
@@ -47,6 +48,12 @@ impl Force for Gravity {
 
     fn potential_kind(&self) -> PotentialKind {
         PotentialKind::Gravitational
+    }
+
+    /// The Jacobians are zero (the default `add_jacobians`, which adds no
+    /// block, is exact).
+    fn has_jacobians(&self) -> bool {
+        true
     }
 
     fn potential_energy(&self, ctx: &ForceContext) -> f64 {

@@ -65,7 +65,7 @@
 use super::{check_dt, Integrator};
 use crate::force::{ForceContext, Stiffness};
 use crate::linalg::{BlockSparse, Filter, JacobianAssembly, Method, Projection, Solver};
-use crate::linalg::{SolveStats, SolverSettings};
+use crate::linalg::{SolveStats, SolverSettings, SolverWork};
 use crate::{ParticleSystem, SimError, Vec3};
 
 /// Newton iterations beyond the first linearised step.
@@ -98,7 +98,9 @@ impl Default for NewtonSettings {
 pub struct ImplicitSettings {
     /// How forces linearise their stiffness. Default [`Stiffness::Definite`].
     pub stiffness: Stiffness,
-    /// The linear solver (method, tolerance, iteration cap).
+    /// The linear solver: direct, iterative or chosen by cost
+    /// ([`Strategy`](crate::linalg::Strategy), default automatic), the
+    /// Krylov method, tolerance and iteration cap, the ordering.
     pub solver: SolverSettings,
     /// Newton iterations beyond the linearised step.
     pub newton: NewtonSettings,
@@ -117,8 +119,9 @@ impl ImplicitSettings {
         }
     }
 
-    /// Exact Jacobians, solved by BiCGSTAB (the system is then neither
-    /// symmetric nor, with compressed springs, definite).
+    /// Exact Jacobians, solved by the non-symmetric direct factorisation
+    /// or BiCGSTAB (the system is then neither symmetric nor, with
+    /// compressed springs, definite).
     pub fn exact() -> Self {
         let mut s = Self::new();
         s.stiffness = Stiffness::Exact;
@@ -141,7 +144,10 @@ pub struct ImplicitStats {
     pub steps: u64,
     /// Linear solves (one per step plus one per Newton iteration).
     pub solves: u64,
-    /// Krylov iterations over all solves.
+    /// Linear solves answered by the direct factorisation.
+    pub direct_solves: u64,
+    /// Krylov iterations over all iterative solves (refinement steps of
+    /// direct solves are counted in [`solver`](Self::solver)).
     pub linear_iterations: u64,
     /// The largest number of Krylov iterations of one solve.
     pub max_linear_iterations: usize,
@@ -151,10 +157,13 @@ pub struct ImplicitStats {
     pub assemblies: u64,
     /// The last solve.
     pub last: SolveStats,
+    /// The linear solver's counters: analyses, factorisations and their
+    /// time, fallbacks.
+    pub solver: SolverWork,
 }
 
 impl ImplicitStats {
-    /// Mean Krylov iterations per solve.
+    /// Mean Krylov iterations per solve (direct solves count as zero).
     pub fn mean_linear_iterations(&self) -> f64 {
         self.linear_iterations as f64 / self.solves.max(1) as f64
     }
@@ -202,6 +211,12 @@ impl ThetaMethod {
         }
     }
 
+    /// Zero the work counters (the solver's too).
+    pub(crate) fn reset_stats(&mut self) {
+        self.stats = ImplicitStats::default();
+        self.solver.reset_work();
+    }
+
     /// Put the stage buffers at the θ-point of the iterate `Δv` (free
     /// particles; controlled ones are set by the force evaluation).
     fn set_stage(&self, sys: &mut ParticleSystem, h: f64) {
@@ -236,21 +251,32 @@ impl ThetaMethod {
         self.stats.assemblies += 1;
     }
 
-    /// Solve `A x = rhs` into `x` (warm-started from its content).
-    fn solve(&mut self, into_delta: bool, time: f64) -> Result<(), SimError> {
+    /// Solve `A x = rhs` into `x` (warm-started from its content);
+    /// `same_matrix` when `A` is the one of the previous solve (chord
+    /// Newton), so that its factorisation is reused.
+    fn solve(&mut self, into_delta: bool, same_matrix: bool, time: f64) -> Result<(), SimError> {
         self.solver.settings = self.settings.solver;
         let x = if into_delta {
             &mut self.delta
         } else {
             &mut self.dv
         };
-        let st = self
-            .solver
-            .solve(&self.matrix, &self.filter, &self.rhs, &self.zero, x);
+        let st = if same_matrix {
+            self.solver
+                .resolve(&self.matrix, &self.filter, &self.rhs, &self.zero, x)
+        } else {
+            self.solver
+                .solve(&self.matrix, &self.filter, &self.rhs, &self.zero, x)
+        };
         self.stats.solves += 1;
-        self.stats.linear_iterations += st.iterations as u64;
-        self.stats.max_linear_iterations = self.stats.max_linear_iterations.max(st.iterations);
+        if st.direct {
+            self.stats.direct_solves += 1;
+        } else {
+            self.stats.linear_iterations += st.iterations as u64;
+            self.stats.max_linear_iterations = self.stats.max_linear_iterations.max(st.iterations);
+        }
         self.stats.last = st;
+        self.stats.solver = *self.solver.work();
         if st.converged {
             Ok(())
         } else {
@@ -320,7 +346,7 @@ impl ThetaMethod {
         }
         kv0.fill(Vec3::zeros());
         self.delta = kv0;
-        self.solve(false, t0)?;
+        self.solve(false, false, t0)?;
         // Further Newton iterations on g(Δv) = h f(x_θ, v_θ, τ) − M Δv.
         let newton = self.settings.newton;
         let mut iteration = 0;
@@ -339,7 +365,7 @@ impl ThetaMethod {
                 self.rhs[i] = self.f[i] * h - self.dv[i] * sys.mass[i];
             }
             self.delta.fill(Vec3::zeros());
-            self.solve(true, t0)?;
+            self.solve(true, !newton.refresh_jacobian, t0)?;
             let (mut num, mut den) = (0.0, 0.0);
             for i in 0..n {
                 self.dv[i] += self.delta[i];
@@ -438,7 +464,7 @@ impl BackwardEuler {
 
     /// Zero the work counters.
     pub fn reset_stats(&mut self) {
-        self.method.stats = ImplicitStats::default();
+        self.method.reset_stats();
     }
 }
 

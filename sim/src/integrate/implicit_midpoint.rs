@@ -85,7 +85,7 @@ impl ImplicitMidpoint {
 
     /// Zero the work counters.
     pub fn reset_stats(&mut self) {
-        self.method.stats = ImplicitStats::default();
+        self.method.reset_stats();
     }
 }
 

@@ -112,6 +112,17 @@ impl BlockSparse {
             .zip(&self.blocks[range])
     }
 
+    /// The block stored at `slot` (see [`slot`](Self::slot)).
+    pub fn block_at(&self, slot: usize) -> &Matrix3<f64> {
+        &self.blocks[slot]
+    }
+
+    /// The pattern: row `i` holds the columns
+    /// `cols[row_start[i] .. row_start[i + 1]]`; returns `(row_start, cols)`.
+    pub fn pattern(&self) -> (&[usize], &[usize]) {
+        (&self.row_start, &self.cols)
+    }
+
     /// Set every value to zero, keeping the pattern.
     pub fn clear_values(&mut self) {
         self.blocks.fill(Matrix3::zeros());

@@ -1,4 +1,4 @@
-//! Iterative solves of the filtered implicit system `A Δv = b`.
+//! Iterative (Krylov) solves of the filtered implicit system `A Δv = b`.
 //!
 //! **Preconditioned conjugate gradients** (Hestenes & Stiefel 1952) in the
 //! filtered form of Baraff & Witkin (1998, §5.3): with the filter `S`, the
@@ -31,7 +31,7 @@
 //! between neighbours solvable: the iteration count then depends on the
 //! stiffness ratio alone.
 
-use super::{BlockSparse, Filter, Projection};
+use super::{BlockSparse, Filter, Projection, SolveStats, SolverSettings};
 use crate::Vec3;
 use nalgebra::Matrix3;
 
@@ -45,51 +45,16 @@ pub enum Method {
     BiCgStab,
 }
 
-/// Settings of the iterative solve.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SolverSettings {
-    /// The method.
-    pub method: Method,
-    /// Stop when the filtered residual is below `tolerance · |S b|`.
-    /// Default `1e-10`.
-    pub tolerance: f64,
-    /// Give up after this many iterations. Default 5000.
-    pub max_iterations: usize,
-}
-
-impl Default for SolverSettings {
-    fn default() -> Self {
-        Self {
-            method: Method::ConjugateGradient,
-            tolerance: 1e-10,
-            max_iterations: 5000,
-        }
-    }
-}
-
 /// The true residual a solve may keep when its recursive residual met the
 /// tolerance: on an ill-conditioned system (condition number `κ`) the two
 /// drift apart by roundoff, about `κ ε`; below this the solution is still
 /// accepted.
 pub const ROUNDOFF_RESIDUAL: f64 = 1e-6;
 
-/// What a solve did.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct SolveStats {
-    /// Krylov iterations.
-    pub iterations: usize,
-    /// The final relative residual `|S (b − A Δv)| / |S b|`, recomputed
-    /// from the solution (not the recursively updated one).
-    pub residual: f64,
-    /// Whether the residual reached the tolerance.
-    pub converged: bool,
-}
-
-/// A reusable solver: keeps its work vectors between solves.
+/// The Krylov solvers: keep their work vectors between solves.
 #[derive(Clone, Debug, Default)]
-pub struct Solver {
-    /// The settings.
-    pub settings: SolverSettings,
+pub struct Krylov {
+    settings: SolverSettings,
     precond: Vec<Matrix3<f64>>,
     r: Vec<Vec3>,
     c: Vec<Vec3>,
@@ -107,13 +72,10 @@ fn norm(a: &[Vec3]) -> f64 {
     dot(a, a).sqrt()
 }
 
-impl Solver {
-    /// A solver with `settings`.
-    pub fn new(settings: SolverSettings) -> Self {
-        Self {
-            settings,
-            ..Self::default()
-        }
+impl Krylov {
+    /// Krylov solvers with no work vectors yet.
+    pub fn new() -> Self {
+        Self::default()
     }
 
     /// Build the block-Jacobi preconditioner of `a` under `filter`.
@@ -152,18 +114,20 @@ impl Solver {
         filter.apply(out);
     }
 
-    /// Solve `A Δv = b` under `filter`, with the prescribed part `z` (its
-    /// constrained components are used; `x` receives `Δv`). `x` may hold
-    /// an initial guess of the free part (its constrained part is replaced
-    /// by `z`); zero it for none.
+    /// Solve `A Δv = b` under `filter` with `settings.method`, with the
+    /// prescribed part `z` (its constrained components are used; `x`
+    /// receives `Δv`). `x` may hold an initial guess of the free part (its
+    /// constrained part is replaced by `z`); zero it for none.
     pub fn solve(
         &mut self,
+        settings: &SolverSettings,
         a: &BlockSparse,
         filter: &Filter,
         b: &[Vec3],
         z: &[Vec3],
         x: &mut [Vec3],
     ) -> SolveStats {
+        self.settings = *settings;
         self.prepare(a, filter);
         for ((xi, zi), i) in x.iter_mut().zip(z).zip(0..) {
             let p = filter.get(i);
@@ -199,6 +163,7 @@ impl Solver {
         SolveStats {
             iterations,
             residual,
+            direct: false,
             converged: residual.is_finite()
                 && (residual <= self.settings.tolerance * 10.0
                     || (reached && residual <= ROUNDOFF_RESIDUAL))

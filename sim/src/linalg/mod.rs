@@ -16,14 +16,26 @@
 //! * [`Filter`] holds the constraint projection `S` of controlled particles
 //!   (Baraff & Witkin §5.3): their rows are filtered out of the solve and
 //!   their `Δv` is the prescribed one, instead of being pinned by huge masses;
-//! * [`Solver`] solves the filtered system by block-Jacobi preconditioned
-//!   conjugate gradients (symmetric positive definite `A`) or BiCGSTAB
-//!   (non-symmetric or indefinite `A`).
+//! * [`Solver`] solves the filtered system, choosing per pattern between
+//!   a sparse direct factorisation ([`DirectSolver`]: block `L D Lᵀ`, or
+//!   `L D U` for non-symmetric systems, after a fill-reducing
+//!   [`Ordering`], the [`Symbolic`] analysis reused while the pattern
+//!   stays) and the [`Krylov`] methods (block-Jacobi preconditioned
+//!   conjugate gradients for symmetric positive definite `A`, BiCGSTAB
+//!   otherwise); see [`Strategy`].
 
 mod block_sparse;
+mod factor;
 mod filter;
-mod solve;
+mod krylov;
+mod ordering;
+mod solver;
+mod symbolic;
 
 pub use block_sparse::{BlockSparse, JacobianAssembly};
+pub use factor::{Breakdown, DirectSolver};
 pub use filter::{Filter, Projection};
-pub use solve::{Method, SolveStats, Solver, SolverSettings, ROUNDOFF_RESIDUAL};
+pub use krylov::{Krylov, Method, ROUNDOFF_RESIDUAL};
+pub use ordering::{Graph, Ordering};
+pub use solver::{SolveStats, Solver, SolverSettings, SolverWork, Strategy};
+pub use symbolic::{FactorCost, Symbolic};
