@@ -54,7 +54,12 @@ fn scene(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(CASES))]
+    #![proptest_config(ProptestConfig {
+        cases: CASES,
+        // A fixed seed: CI runs the same cases every time.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5EED_0002),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn energy_never_increases_across_a_collision(

@@ -183,7 +183,13 @@ fn min_pair_distance(x: &[Vec3]) -> f64 {
 proptest! {
     // 1,000 accepted cases per test; rejections (states near a singular
     // point) are redrawn.
-    #![proptest_config(ProptestConfig { cases: 1000, max_global_rejects: 1_000_000, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 1000,
+        max_global_rejects: 1_000_000,
+        // A fixed seed: CI runs the same cases every time.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5EED_0003),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn distance((x, v, t, p) in coords(2)) {
@@ -250,6 +256,12 @@ proptest! {
         let (b1, b2, b3) = (x[1] - x[0], x[2] - x[1], x[3] - x[2]);
         // Both triangles away from degenerate (the angle is undefined there).
         prop_assume!(b2.norm() > 0.1 && b1.cross(&b2).norm() > 0.05 && b2.cross(&b3).norm() > 0.05);
+        // Away from the branch cut of atan2 at ±π, where the angle jumps by
+        // 2π inside the finite-difference stencil (its derivative is smooth
+        // there, the difference quotient is not).
+        let (n1, n2) = (b1.cross(&b2), b2.cross(&b3));
+        let phi = n1.cross(&b2.normalize()).dot(&n2).atan2(n1.dot(&n2));
+        prop_assume!(phi.abs() < std::f64::consts::PI - 0.05);
         check(&Dihedral { particles: [0, 1, 2, 3], theta0: p }, x, vecs(&v), t)?;
     }
 
@@ -290,6 +302,12 @@ proptest! {
         let x: [Vec3; 4] = vecs(&x);
         let (b1, b2, b3) = (x[1] - x[0], x[2] - x[1], x[3] - x[2]);
         prop_assume!(b2.norm() > 0.1 && b1.cross(&b2).norm() > 0.05 && b2.cross(&b3).norm() > 0.05);
+        // Away from the branch cut of atan2 at ±π, where the angle jumps by
+        // 2π inside the finite-difference stencil (its derivative is smooth
+        // there, the difference quotient is not).
+        let (n1, n2) = (b1.cross(&b2), b2.cross(&b3));
+        let phi = n1.cross(&b2.normalize()).dot(&n2).atan2(n1.dot(&n2));
+        prop_assume!(phi.abs() < std::f64::consts::PI - 0.05);
         let c = Dihedral { particles: [0, 1, 2, 3], theta0: p };
         let (e, s) = c.eval_second(&x, &vecs(&v), t);
         let (c1, j1) = c.value_gradient(&x, t);

@@ -118,7 +118,12 @@ fn kind() -> impl Strategy<Value = Kind> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(CASES))]
+    #![proptest_config(ProptestConfig {
+        cases: CASES,
+        // A fixed seed: CI runs the same cases every time.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5EED_0001),
+        ..ProptestConfig::default()
+    })]
 
     /// Grid pairs = brute-force pairs, each once, for all particles and a subset.
     #[test]
