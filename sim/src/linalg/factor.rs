@@ -333,13 +333,13 @@ impl DirectSolver {
             .extend((0..n).map(|i| z[i] - filter.get(i).apply(&z[i])));
         self.az.resize(n, Vec3::zeros());
         a.mul_vec(&self.zc, &mut self.az);
-        for i in 0..n {
-            self.az[i] = b[i] - self.az[i];
+        for (r, bi) in self.az.iter_mut().zip(b) {
+            *r = bi - *r;
         }
         filter.apply(&mut self.az);
         self.solve_reduced(filter, x);
-        for i in 0..n {
-            x[i] += self.zc[i];
+        for (xi, zi) in x.iter_mut().zip(&self.zc) {
+            *xi += zi;
         }
     }
 
@@ -372,8 +372,8 @@ impl DirectSolver {
                 w[sym.row_index[q]] -= self.lx[q] * wj;
             }
         }
-        for j in 0..m {
-            w[j] = self.dinv[j] * w[j];
+        for (wj, d) in w.iter_mut().zip(&self.dinv) {
+            *wj = d * *wj;
         }
         for j in (0..m).rev() {
             let mut acc = w[j];
@@ -403,7 +403,8 @@ fn invert_pivot(d: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     // Relative determinant test: a pivot whose columns are dependent to
     // roundoff is singular, whatever its scale.
     let det = d.determinant();
-    if !(det.abs() > 1e-14 * scale * scale * scale) {
+    let regular = det.abs() > 1e-14 * scale * scale * scale;
+    if !regular {
         return None;
     }
     d.try_inverse()

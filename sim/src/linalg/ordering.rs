@@ -231,7 +231,6 @@ impl Graph {
                     break;
                 }
             }
-            let _ = root;
             for &u in &visit {
                 placed[u] = true;
             }
