@@ -43,10 +43,12 @@
 //!
 //! **Indefinite stiffness.** By default the Jacobians come in
 //! [`Stiffness::Definite`] form (negative semi-definite, symmetric), so the
-//! matrix is symmetric positive definite and conjugate gradients apply. The
+//! matrix is symmetric positive definite: the sparse `L D Lᵀ` factorisation
+//! or conjugate gradients apply (the [`Solver`] picks by cost: the direct
+//! solve on stiff chains and cloths, where CG needs ~n iterations). The
 //! exact Jacobians ([`Stiffness::Exact`]) keep the compressed springs'
-//! geometric terms and the non-symmetric damping terms; they need BiCGSTAB
-//! ([`ImplicitSettings::exact`]). The approximation changes the linear
+//! geometric terms and the non-symmetric damping terms; they need the
+//! non-symmetric `L D U` factorisation or BiCGSTAB ([`ImplicitSettings::exact`]). The approximation changes the linear
 //! system only, never the equations the Newton iteration converges to:
 //! backward Euler stays first order either way, and one linearised step of
 //! implicit midpoint is second order only with the exact Jacobian (its local
@@ -110,8 +112,8 @@ pub struct ImplicitSettings {
 }
 
 impl ImplicitSettings {
-    /// The defaults: definite stiffness, CG to `1e-10`, one linearised step,
-    /// warm start.
+    /// The defaults: definite stiffness, the automatically chosen direct or
+    /// CG solve to `1e-10`, one linearised step, warm start.
     pub fn new() -> Self {
         Self {
             warm_start: true,
