@@ -513,3 +513,37 @@ fn fixed_step_with_capped_substeps() {
     let t = app.runner.system().time();
     assert!((t - 0.115).abs() < 1e-12, "t = {t}");
 }
+
+/// A quick click, press and release within one frame (as a real window
+/// delivers a fast click, and as xdotool sends one), still adds a particle;
+/// a quick Ctrl-click, with Ctrl released in the same frame, still fixes it.
+#[test]
+fn click_within_one_frame_counts() {
+    let mut h = harness(still_scene());
+    let p = view_center(&h);
+    h.hover_at(p);
+    h.step();
+    let button = |pressed, modifiers| egui::Event::PointerButton {
+        pos: p,
+        button: PointerButton::Primary,
+        pressed,
+        modifiers,
+    };
+    h.input_mut().events.push(button(true, Modifiers::NONE));
+    h.input_mut().events.push(button(false, Modifiers::NONE));
+    h.step();
+    assert_eq!(h.state().model.particles().len(), 1);
+    let events = &mut h.input_mut().events;
+    events.push(egui::Event::ModifiersChanged(Modifiers::COMMAND));
+    events.push(button(true, Modifiers::COMMAND));
+    events.push(button(false, Modifiers::COMMAND));
+    events.push(egui::Event::ModifiersChanged(Modifiers::NONE));
+    h.step();
+    let app = h.state();
+    assert_eq!(
+        app.model.particles().len(),
+        1,
+        "the Ctrl-click added nothing"
+    );
+    assert_eq!(app.model.particles()[0].control, Control::Fixed);
+}

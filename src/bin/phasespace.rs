@@ -6,6 +6,7 @@
 //! phasespace run SCENE --out out/run     simulate; write summary, plots, CSV, GIF
 //! phasespace report --quick --out out    error against run time, stability, costs
 //! phasespace report SCENE --tolerance E  the same study on your own scene
+//! phasespace view [SCENE]                the interactive viewer (feature `viewer`)
 //! ```
 
 use clap::{Args, Parser, Subcommand};
@@ -40,6 +41,26 @@ enum Command {
     /// the built-in study, or with SCENE the same study on your scene,
     /// ending with a recommendation.
     Report(ReportArgs),
+    /// Open the interactive viewer (build with `--features viewer`): click
+    /// particles, drag springs, grab with the mouse, watch the energy.
+    View {
+        /// A scene file to open (default: an empty scene); Ctrl+S saves to it.
+        scene: Option<PathBuf>,
+    },
+}
+
+// `phasespace view` (issue 8): the viewer window, compiled only with the
+// `viewer` feature so that headless users never build a GUI.
+#[cfg(feature = "viewer")]
+fn view_command(scene: Option<PathBuf>) -> Result<(), String> {
+    phasespace::viewer::run_window(scene).map_err(|e| e.to_string())
+}
+
+#[cfg(not(feature = "viewer"))]
+fn view_command(_scene: Option<PathBuf>) -> Result<(), String> {
+    Err("this phasespace was built without the viewer: \
+         cargo run --release --features viewer -- view [SCENE]"
+        .into())
 }
 
 #[derive(Args)]
@@ -223,6 +244,7 @@ fn main() -> ExitCode {
         Command::Scenes { paths } => scenes(paths),
         Command::Run(a) => run_command(a),
         Command::Report(a) => report_command(a),
+        Command::View { scene } => view_command(scene),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -223,7 +223,11 @@ impl ViewerApp {
             s.collisions = policy;
             let _ = self.configure(s);
         }
-        ui.add(egui::Slider::new(&mut self.runner.max_substeps, 1..=500).text("max steps/frame"));
+        ui.add(
+            egui::Slider::new(&mut self.runner.max_substeps, 1..=2000)
+                .logarithmic(true)
+                .text("max steps/frame"),
+        );
         let stats = self.runner.stats();
         let sys = self.runner.system();
         ui.label(format!(

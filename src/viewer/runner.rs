@@ -11,7 +11,10 @@
 //! real time, and [`FrameStats::behind`] says so) instead of being carried:
 //! carrying it would make every later frame longer, which makes the next
 //! `Δ` longer still — the "spiral of death". The work per frame is thus at
-//! most `max_substeps` steps whatever happens.
+//! most `max_substeps` steps whatever happens. The default cap
+//! ([`default_substeps`]) covers 1/20 s of simulated time, so the simulation
+//! keeps real time down to 20 frames per second and degrades to slow motion
+//! below.
 //!
 //! # Grabbing (reference §5)
 //!
@@ -94,13 +97,14 @@ impl Runner {
     pub fn new(model: &Model) -> Result<Self, ViewerError> {
         let (sys, mouse) = build(model)?;
         let settings = model.integrator().clone();
+        let settings_dt = settings.dt;
         let mut runner = Self {
             stepper: Stepper::new(&settings, &sys)?,
             sys,
             settings,
             mouse,
             accumulator: 0.0,
-            max_substeps: 64,
+            max_substeps: default_substeps(settings_dt),
             running: false,
             error: None,
             history: VecDeque::new(),
@@ -226,6 +230,9 @@ impl Runner {
             });
         }
         self.stepper = Stepper::new(settings, &self.sys)?;
+        if settings.dt != self.settings.dt {
+            self.max_substeps = default_substeps(settings.dt);
+        }
         self.settings = settings.clone();
         Ok(())
     }
@@ -337,6 +344,16 @@ impl Runner {
         }
     }
 }
+
+/// The default cap on steps per frame: enough to keep real time down to
+/// 20 frames per second ([`REAL_TIME_FLOOR`] of simulated time per frame),
+/// at least 1 and at most 2 000 steps.
+pub fn default_substeps(dt: f64) -> usize {
+    ((REAL_TIME_FLOOR / dt).ceil() as usize).clamp(1, 2000)
+}
+
+/// Simulated time one frame may cover at most by default (s): 1/20 s.
+pub const REAL_TIME_FLOOR: f64 = 0.05;
 
 /// The system of `model` plus an inactive mouse spring (none for a scene
 /// without particles: a spring needs a particle index in range).

@@ -170,29 +170,26 @@ impl ViewerApp {
                 self.camera.zoom(rect, (scroll as f64 / 200.0).exp(), p);
             }
         }
-        let pressed = [
-            PointerButton::Primary,
-            PointerButton::Secondary,
-            PointerButton::Middle,
-        ]
-        .into_iter()
-        .find(|b| ui.input(|i| i.pointer.button_pressed(*b)));
-        if let (Some(button), Some(origin), None) = (pressed, origin, self.gesture) {
-            if response.hovered() && rect.contains(origin) {
-                // The modifiers the press came with: a quick Ctrl-click may
-                // press and release Ctrl within this frame.
-                let with = ui.input(|i| {
-                    i.events.iter().find_map(|e| match e {
-                        egui::Event::PointerButton {
-                            button: b,
-                            pressed: true,
-                            modifiers,
-                            ..
-                        } if *b == button => Some(*modifiers),
-                        _ => None,
-                    })
-                });
-                self.begin(rect, button, origin, with.unwrap_or(modifiers) | modifiers);
+        // The press of this frame, from its own event: its position and
+        // modifiers. (A quick click presses and releases within one frame,
+        // after which egui has already forgotten the press origin; a quick
+        // Ctrl-click may release Ctrl within the frame too.)
+        let press = ui.input(|i| {
+            i.events.iter().find_map(|e| match e {
+                egui::Event::PointerButton {
+                    pos,
+                    button,
+                    pressed: true,
+                    modifiers,
+                } => Some((*button, *pos, *modifiers)),
+                _ => None,
+            })
+        });
+        if let (Some((button, at, with)), None) = (press, self.gesture) {
+            let origin = origin.unwrap_or(at);
+            let on_view = ui.ctx().layer_id_at(origin) == Some(response.layer_id);
+            if on_view && rect.contains(origin) {
+                self.begin(rect, button, origin, with | modifiers);
             }
         }
         let Some(mut g) = self.gesture else {

@@ -37,7 +37,6 @@ cargo build --release --features viewer --bin phasespace
 bin="$target/release/phasespace"
 
 work="$(mktemp -d)"
-display=":$((90 + RANDOM % 100))"
 cleanup() {
     [ -n "${viewer_pid:-}" ] && kill "$viewer_pid" 2>/dev/null || true
     [ -n "${xvfb_pid:-}" ] && kill "$xvfb_pid" 2>/dev/null || true
@@ -60,13 +59,23 @@ Scene(
 )
 EOF
 
+# A free display number, and a server that answers before going on.
+n=$((90 + RANDOM % 100))
+while [ -e "/tmp/.X$n-lock" ] || [ -e "/tmp/.X11-unix/X$n" ]; do n=$((n + 1)); done
+display=":$n"
 Xvfb "$display" -screen 0 1280x800x24 -nolisten tcp >"$work/xvfb.log" 2>&1 &
 xvfb_pid=$!
 export DISPLAY="$display"
-for _ in $(seq 50); do
-    xdotool getmouselocation >/dev/null 2>&1 && break
+ready=""
+for _ in $(seq 100); do
+    if xdotool getmouselocation >/dev/null 2>&1; then ready=1; break; fi
     sleep 0.1
 done
+if [ -z "$ready" ]; then
+    echo "viewer e2e: FAILED: Xvfb did not start on $display" >&2
+    cat "$work/xvfb.log" >&2
+    exit 1
+fi
 
 "$bin" view "$work/bridge.ron" >"$work/viewer.log" 2>&1 &
 viewer_pid=$!
@@ -144,7 +153,9 @@ print("saved scene: %d particles, %d springs, rest lengths = distances" % (len(x
 PY
 
 # Run it: the bridge sags; then the screenshot for the README.
-xdotool mousemove $((ax + 160)) $((ay + 250)) key space
+xdotool mousemove $((ax + 160)) $((ay + 250))
+sleep 0.3
+xdotool key space
 sleep 3
 shot "$work/running.png"
 xdotool key space
