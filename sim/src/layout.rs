@@ -36,6 +36,94 @@ pub(crate) fn all_finite(xs: &[f64]) -> bool {
     acc.iter().sum::<f64>() + tail == 0.0
 }
 
+/// AVX-512 building blocks for passes over `[Vec3]` storage, eight vectors
+/// (24 numbers, three registers) at a time.
+///
+/// Eight consecutive vectors fill three registers
+/// `r₀ = [x₀ y₀ z₀ x₁ y₁ z₁ x₂ y₂]`, `r₁ = [z₂ x₃ … x₅]`,
+/// `r₂ = [y₅ z₅ … z₇]`; [`load_soa8`](avx512::load_soa8) turns them into
+/// `[x₀…x₇]`, `[y₀…y₇]`, `[z₀…z₇]` with two two-source permutations per
+/// coordinate, [`interleave8`](avx512::interleave8) does the inverse, and
+/// [`expand3`](avx512::expand3) repeats eight per-vector numbers (masses,
+/// inverse masses) three times each so that they line up with `r₀, r₁, r₂`.
+/// Callers must have checked that the CPU has AVX-512F.
+// AVX-512 intrinsics are stable since Rust 1.89; the workspace's
+// `rust-version` (1.80) predates them and should be raised (reported).
+#[allow(clippy::incompatible_msrv)]
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx512 {
+    use std::arch::x86_64::*;
+
+    /// Lane indices, lane 0 first.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn idx(i: [i64; 8]) -> __m512i {
+        _mm512_set_epi64(i[7], i[6], i[5], i[4], i[3], i[2], i[1], i[0])
+    }
+
+    /// `[x, y, z]` of the 8 vectors stored from `p` (24 numbers).
+    ///
+    /// # Safety
+    /// AVX-512F, and `p` valid for reading 24 numbers.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(crate) unsafe fn load_soa8(p: *const f64) -> [__m512d; 3] {
+        // SAFETY: the caller guarantees 24 readable numbers.
+        let (r0, r1, r2) = unsafe {
+            (
+                _mm512_loadu_pd(p),
+                _mm512_loadu_pd(p.add(8)),
+                _mm512_loadu_pd(p.add(16)),
+            )
+        };
+        // Coordinate c of vector k sits at 3k + c of r₀r₁r₂; gather the
+        // first five or six from r₀r₁ (indices 0..16), the rest from r₂.
+        let x = _mm512_permutex2var_pd(r0, idx([0, 3, 6, 9, 12, 15, 0, 0]), r1);
+        let x = _mm512_permutex2var_pd(x, idx([0, 1, 2, 3, 4, 5, 10, 13]), r2);
+        let y = _mm512_permutex2var_pd(r0, idx([1, 4, 7, 10, 13, 0, 0, 0]), r1);
+        let y = _mm512_permutex2var_pd(y, idx([0, 1, 2, 3, 4, 8, 11, 14]), r2);
+        let z = _mm512_permutex2var_pd(r0, idx([2, 5, 8, 11, 14, 0, 0, 0]), r1);
+        let z = _mm512_permutex2var_pd(z, idx([0, 1, 2, 3, 4, 9, 12, 15]), r2);
+        [x, y, z]
+    }
+
+    /// The three registers `r₀, r₁, r₂` holding the 8 vectors `[x, y, z]`
+    /// in storage order.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn interleave8([x, y, z]: [__m512d; 3]) -> [__m512d; 3] {
+        // r₀ = x₀ y₀ z₀ x₁ y₁ z₁ x₂ y₂: x and y first (indices 8.. are y),
+        // then z (indices 8.. are z) into the remaining lanes.
+        let r0 = _mm512_permutex2var_pd(x, idx([0, 8, 0, 1, 9, 0, 2, 10]), y);
+        let r0 = _mm512_permutex2var_pd(r0, idx([0, 1, 8, 3, 4, 9, 6, 7]), z);
+        // r₁ = z₂ x₃ y₃ z₃ x₄ y₄ z₄ x₅
+        let r1 = _mm512_permutex2var_pd(x, idx([0, 3, 11, 0, 4, 12, 0, 5]), y);
+        let r1 = _mm512_permutex2var_pd(r1, idx([10, 1, 2, 11, 4, 5, 12, 7]), z);
+        // r₂ = y₅ z₅ x₆ y₆ z₆ x₇ y₇ z₇
+        let r2 = _mm512_permutex2var_pd(x, idx([13, 0, 6, 14, 0, 7, 15, 0]), y);
+        let r2 = _mm512_permutex2var_pd(r2, idx([0, 13, 2, 3, 14, 5, 6, 15]), z);
+        [r0, r1, r2]
+    }
+
+    /// Eight per-vector numbers `w₀…w₇`, each repeated three times, as
+    /// three registers aligned with the storage of 8 vectors.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn expand3(w: __m512d) -> [__m512d; 3] {
+        [
+            _mm512_permutexvar_pd(idx([0, 0, 0, 1, 1, 1, 2, 2]), w),
+            _mm512_permutexvar_pd(idx([2, 3, 3, 3, 4, 4, 4, 5]), w),
+            _mm512_permutexvar_pd(idx([5, 5, 6, 6, 6, 7, 7, 7]), w),
+        ]
+    }
+
+    /// Whether the CPU has AVX-512F (cached by the standard library).
+    #[inline]
+    pub(crate) fn available() -> bool {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -52,6 +140,49 @@ mod tests {
                     assert!(!all_finite(&ys), "n = {n}, i = {i}, {bad}");
                 }
             }
+        }
+    }
+
+    /// The permutations against the plain definition: transposing 8
+    /// vectors and back is the identity, each coordinate lands in its
+    /// register, and `expand3` repeats each number three times.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx512_transpositions_match_the_storage_order() {
+        use std::arch::x86_64::*;
+        if !avx512::available() {
+            return;
+        }
+        let v: Vec<Vec3> = (0..8)
+            .map(|k| Vec3::new(k as f64, 10.0 + k as f64, 20.0 + k as f64))
+            .collect();
+        let mut back = vec![Vec3::zeros(); 8];
+        let mut coords = [[0.0; 8]; 3];
+        let mut expanded = [0.0; 24];
+        // SAFETY: AVX-512F was detected; every pointer covers 24 numbers
+        // (8 for each coordinate).
+        unsafe {
+            let soa = avx512::load_soa8(flat(&v).as_ptr());
+            for (c, r) in coords.iter_mut().zip(soa) {
+                _mm512_storeu_pd(c.as_mut_ptr(), r);
+            }
+            let p = flat_mut(&mut back).as_mut_ptr();
+            for (k, r) in avx512::interleave8(soa).into_iter().enumerate() {
+                _mm512_storeu_pd(p.add(8 * k), r);
+            }
+            let w = _mm512_loadu_pd([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0].as_ptr());
+            for (k, r) in avx512::expand3(w).into_iter().enumerate() {
+                _mm512_storeu_pd(expanded[8 * k..].as_mut_ptr(), r);
+            }
+        }
+        assert_eq!(back, v);
+        for (c, coord) in coords.iter().enumerate() {
+            for (k, &e) in coord.iter().enumerate() {
+                assert_eq!(e, v[k][c], "coordinate {c} of vector {k}");
+            }
+        }
+        for (i, &e) in expanded.iter().enumerate() {
+            assert_eq!(e, (i / 3) as f64, "lane {i}");
         }
     }
 

@@ -25,7 +25,14 @@ fn init_uniform(gravity: &[Gravity], drag: &[Drag], mass: &[f64], v: &[Vec3], f:
         ([], []) => f.fill(0.0),
         ([g], [d]) => {
             let (g, k) = ([g.g.x, g.g.y, g.g.z], d.k);
-            for ((f, v), m) in f.chunks_exact_mut(3).zip(flat(v).chunks_exact(3)).zip(mass) {
+            let mut done = 0;
+            #[cfg(target_arch = "x86_64")]
+            if crate::layout::avx512::available() {
+                // SAFETY: AVX-512F is present, checked just above.
+                done = unsafe { init_one_avx512(g, k, mass, flat(v), f) };
+            }
+            let (f, v, mass) = (&mut f[3 * done..], &flat(v)[3 * done..], &mass[done..]);
+            for ((f, v), m) in f.chunks_exact_mut(3).zip(v.chunks_exact(3)).zip(mass) {
                 for c in 0..3 {
                     f[c] = (0.0 + g[c] * m) - v[c] * k;
                 }
@@ -47,6 +54,48 @@ fn init_uniform(gravity: &[Gravity], drag: &[Drag], mass: &[f64], v: &[Vec3], f:
         }
     }
 }
+
+/// `fᵢ = (0 + mᵢ g) − k vᵢ` (one gravity, one drag) for the particles in
+/// whole groups of eight, on the flat views `v` and `f` (three registers
+/// per group, masses expanded to match by [`crate::layout::avx512`]): the
+/// same operations as the portable loop. Returns the number of particles
+/// done.
+///
+/// # Safety
+/// AVX-512F.
+// AVX-512 intrinsics are stable since Rust 1.89; the workspace's
+// `rust-version` (1.80) predates them and should be raised (reported).
+#[allow(clippy::incompatible_msrv)]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn init_one_avx512(g: [f64; 3], k: f64, mass: &[f64], v: &[f64], f: &mut [f64]) -> usize {
+    use crate::layout::avx512::expand3;
+    use std::arch::x86_64::*;
+    let n = mass.len().min(v.len() / 3).min(f.len() / 3);
+    let full = n / 8 * 8;
+    // g repeated along the storage order, in the phase of each register.
+    let pattern = |first: usize| {
+        let c = |i: usize| g[(first + i) % 3];
+        _mm512_set_pd(c(7), c(6), c(5), c(4), c(3), c(2), c(1), c(0))
+    };
+    let gs = [pattern(0), pattern(2), pattern(1)];
+    let (kk, zero) = (_mm512_set1_pd(k), _mm512_setzero_pd());
+    let fp = f.as_mut_ptr();
+    for i in (0..full).step_by(8) {
+        // SAFETY: i + 8 ≤ n: 8 masses from i, 24 numbers from 3i.
+        unsafe {
+            let m = expand3(_mm512_loadu_pd(mass.as_ptr().add(i)));
+            for r in 0..3 {
+                let at = 3 * i + 8 * r;
+                let gm = _mm512_add_pd(zero, _mm512_mul_pd(gs[r], m[r]));
+                let drag = _mm512_mul_pd(_mm512_loadu_pd(v.as_ptr().add(at)), kk);
+                _mm512_storeu_pd(fp.add(at), _mm512_sub_pd(gm, drag));
+            }
+        }
+    }
+    full
+}
+
 use std::marker::PhantomData;
 
 /// Identifies one force inside a [`ForceSet`], typed by the force's type.

@@ -80,11 +80,116 @@ impl Integrator for SymplecticEuler {
 /// Particles per block of the update when split over threads.
 const BLOCK: usize = 2048;
 
-/// `vₙ = v + h w f`, `xₙ = x + h vₙ` over one block, on the flat
-/// coordinate views (so that the loop vectorises); returns whether every
-/// new coordinate is finite.
+/// `vₙ = v + h w f`, `xₙ = x + h vₙ` over one block; returns whether every
+/// new coordinate is finite. With AVX-512, eight particles (three
+/// registers of each array) at a time; otherwise the portable loop. Both
+/// compute the same bits.
 #[inline]
 fn update(
+    x: &[Vec3],
+    v: &[Vec3],
+    f: &[Vec3],
+    w: &[f64],
+    h: f64,
+    xn: &mut [Vec3],
+    vn: &mut [Vec3],
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if crate::layout::avx512::available() {
+        // SAFETY: AVX-512F is present, checked just above.
+        return unsafe { update_avx512(x, v, f, w, h, xn, vn) };
+    }
+    update_portable(x, v, f, w, h, xn, vn)
+}
+
+/// [`update`] eight particles at a time: `h w` of eight particles expanded
+/// to the three registers their coordinates fill
+/// ([`crate::layout::avx512`]), the same multiplications and additions as
+/// the portable loop (no fusion), the rest of the block by the portable
+/// loop.
+///
+/// # Safety
+/// AVX-512F.
+// AVX-512 intrinsics are stable since Rust 1.89; the workspace's
+// `rust-version` (1.80) predates them and should be raised (reported).
+#[allow(clippy::incompatible_msrv)]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn update_avx512(
+    x: &[Vec3],
+    v: &[Vec3],
+    f: &[Vec3],
+    w: &[f64],
+    h: f64,
+    xn: &mut [Vec3],
+    vn: &mut [Vec3],
+) -> bool {
+    use crate::layout::avx512::expand3;
+    use std::arch::x86_64::*;
+    let n = [x.len(), v.len(), f.len(), w.len(), xn.len(), vn.len()]
+        .into_iter()
+        .min()
+        .unwrap_or(0);
+    let full = n / 8 * 8;
+    let (xs, vs, fs) = (flat(x), flat(v), flat(f));
+    let (xns, vns) = (flat_mut(xn).as_mut_ptr(), flat_mut(vn).as_mut_ptr());
+    let hh = _mm512_set1_pd(h);
+    let zero = _mm512_setzero_pd();
+    let mut check = zero;
+    // The loads of the next eight particles are issued before the stores
+    // of these eight (software pipelining): the system's arrays tend to
+    // sit at nearly the same offset within a 4 KiB page, and a load issued
+    // after a store to an address equal in its low 12 bits waits for the
+    // store (4K aliasing), which otherwise stalls every load of the loop.
+    // SAFETY (all loads): k + 8 ≤ full ≤ n, so 8 numbers from k in w and
+    // 24 from 3k in the coordinate views.
+    let group = |k: usize| unsafe {
+        let at = |r: usize| 3 * k + 8 * r;
+        (
+            _mm512_loadu_pd(w.as_ptr().add(k)),
+            [0, 1, 2].map(|r| _mm512_loadu_pd(xs.as_ptr().add(at(r)))),
+            [0, 1, 2].map(|r| _mm512_loadu_pd(vs.as_ptr().add(at(r)))),
+            [0, 1, 2].map(|r| _mm512_loadu_pd(fs.as_ptr().add(at(r)))),
+        )
+    };
+    if full > 0 {
+        let mut next = group(0);
+        for k in (0..full).step_by(8) {
+            let (wk, xk, vk, fk) = next;
+            if k + 8 < full {
+                next = group(k + 8);
+            }
+            let hw = expand3(_mm512_mul_pd(hh, wk));
+            for r in 0..3 {
+                let vc = _mm512_add_pd(vk[r], _mm512_mul_pd(fk[r], hw[r]));
+                let xc = _mm512_add_pd(xk[r], _mm512_mul_pd(vc, hh));
+                // SAFETY: 24 numbers from 3k in both outputs (k + 8 ≤ n).
+                unsafe {
+                    _mm512_storeu_pd(vns.add(3 * k + 8 * r), vc);
+                    _mm512_storeu_pd(xns.add(3 * k + 8 * r), xc);
+                }
+                // x · 0 is 0 for finite x and NaN otherwise.
+                check = _mm512_add_pd(check, _mm512_mul_pd(_mm512_add_pd(vc, xc), zero));
+            }
+        }
+    }
+    let finite = _mm512_reduce_add_pd(check) == 0.0;
+    let tail = update_portable(
+        &x[full..n],
+        &v[full..n],
+        &f[full..n],
+        &w[full..n],
+        h,
+        &mut xn[full..n],
+        &mut vn[full..n],
+    );
+    finite && tail
+}
+
+/// [`update`] on the flat coordinate views (so that the loop vectorises
+/// for the baseline instruction set).
+#[inline]
+fn update_portable(
     x: &[Vec3],
     v: &[Vec3],
     f: &[Vec3],

@@ -37,6 +37,8 @@
 //!   `1/√|l|²` exactly as the scalar law. Either way the order of summation
 //!   into a particle differs from the scalar loop's.
 
+#[cfg(target_arch = "x86_64")]
+use super::avx512;
 use super::DampedSpring;
 use crate::force::ForceContext;
 use crate::parallel::{self, Par, SlabSchedule};
@@ -45,13 +47,13 @@ use crate::Vec3;
 /// A stretch of `len` springs with `a = a0 + k`, `b = b0 + k` and the same
 /// constants.
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Run {
-    len: usize,
-    a0: usize,
-    b0: usize,
-    rest: f64,
-    ks: f64,
-    kd: f64,
+pub(super) struct Run {
+    pub(super) len: usize,
+    pub(super) a0: usize,
+    pub(super) b0: usize,
+    pub(super) rest: f64,
+    pub(super) ks: f64,
+    pub(super) kd: f64,
 }
 
 impl Run {
@@ -69,7 +71,7 @@ const MIN_MEAN_RUN: usize = 8;
 const PIECE: usize = 64;
 
 /// Springs per chunk: one AVX-512 register of `f64`.
-const LANES: usize = 8;
+pub(super) const LANES: usize = 8;
 
 /// Particles per block of the per-particle passes (transposition, add-back)
 /// when they are split over threads.
@@ -83,8 +85,9 @@ const MIN_SLAB: usize = 64;
 pub struct SpringCache {
     runs: Vec<Run>,
     /// Positions, velocities and force accumulators as structure of arrays:
-    /// `[x, y, z, vx, vy, vz, fx, fy, fz]`.
-    soa: [Vec<f64>; 9],
+    /// `[x, y, z, vx, vy, vz, fx, fy, fz]`, one buffer (see
+    /// [`soa_arrays`]).
+    soa: Vec<f64>,
     batched: bool,
     /// Which pieces (batched) or springs (scalar) run together on one
     /// thread, for the particle count the schedule was built for.
@@ -134,12 +137,14 @@ impl SpringCache {
         let mut pieces = Vec::with_capacity(self.runs.len());
         for run in &self.runs {
             let mut k = 0;
+            // Oriented a < b (exact: see the AVX-512 kernel's docs).
+            let (a0, b0) = (run.a0.min(run.b0), run.a0.max(run.b0));
             while k < run.len {
                 let len = PIECE.min(run.len - k);
                 pieces.push(Run {
                     len,
-                    a0: run.a0 + k,
-                    b0: run.b0 + k,
+                    a0: a0 + k,
+                    b0: b0 + k,
                     ..*run
                 });
                 k += len;
@@ -172,6 +177,18 @@ impl SpringCache {
     /// work over threads as [`parallel::current`] allows (bit-identical
     /// results either way).
     pub fn apply(&mut self, springs: &[DampedSpring], ctx: &ForceContext, f: &mut [Vec3]) {
+        self.apply_with(Isa::best(), springs, ctx, f);
+    }
+
+    /// [`apply`](Self::apply) with the kernel compiled for `isa` (which the
+    /// CPU must have: see [`Isa::available`]).
+    fn apply_with(
+        &mut self,
+        isa: Isa,
+        springs: &[DampedSpring],
+        ctx: &ForceContext,
+        f: &mut [Vec3],
+    ) {
         let n = ctx.x.len();
         let par = parallel::current();
         if !self.batched {
@@ -188,11 +205,6 @@ impl SpringCache {
             return;
         }
         self.schedule(springs, n);
-        // Padding of one chunk past the end lets a run's tail be computed
-        // as a full chunk.
-        for buf in &mut self.soa {
-            buf.resize(n + LANES, 0.0);
-        }
         let Self {
             runs,
             soa,
@@ -200,37 +212,95 @@ impl SpringCache {
             ..
         } = self;
         let schedule = schedule.as_ref().expect("built above");
-        evaluate(par, runs, schedule, ctx, soa, f);
+        evaluate(par, isa, runs, schedule, ctx, soa_arrays(soa, n), f);
     }
+}
+
+/// The instruction sets the kernel is compiled for, chosen at run time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Isa {
+    /// Explicit 512-bit code ([`super::avx512`]): `rsqrt14` and Newton
+    /// steps, fused multiply-adds, masked tails, scatter in registers.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+    /// The portable code compiled with AVX2 (256-bit vectors).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// The portable code for the baseline instruction set.
+    Portable,
+}
+
+impl Isa {
+    /// The best this CPU has.
+    pub(super) fn best() -> Isa {
+        Self::available()[0]
+    }
+
+    /// Every kernel this CPU can run, best first.
+    pub(super) fn available() -> Vec<Isa> {
+        let mut isas = Vec::with_capacity(3);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::layout::avx512::available() {
+                isas.push(Isa::Avx512);
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                isas.push(Isa::Avx2);
+            }
+        }
+        isas.push(Isa::Portable);
+        isas
+    }
+}
+
+/// The nine coordinate arrays of `n` particles in `buf`, each padded by
+/// [`LANES`] numbers (so that a run's tail can be computed as a full chunk)
+/// and starting on a 64-byte boundary (so that whole-register loads and
+/// stores at multiples of 8 particles never split a cache line).
+fn soa_arrays(buf: &mut Vec<f64>, n: usize) -> [&mut [f64]; 9] {
+    const ALIGN: usize = 64 / std::mem::size_of::<f64>();
+    // One extra line per array keeps the strides off powers of two.
+    let stride = (n + LANES).next_multiple_of(ALIGN) + ALIGN;
+    buf.resize(9 * stride + ALIGN, 0.0);
+    let skip = buf.as_ptr().align_offset(64).min(ALIGN);
+    let mut rest = &mut buf[skip..];
+    [(); 9].map(|_| {
+        let (array, tail) = std::mem::take(&mut rest).split_at_mut(stride);
+        rest = tail;
+        &mut array[..n + LANES]
+    })
 }
 
 /// The whole batched evaluation: transpose (and zero the SoA
 /// accumulators), every piece on the thread schedule, add back into `f`.
 fn evaluate(
     par: Par,
+    isa: Isa,
     runs: &[Run],
     schedule: &SlabSchedule,
     ctx: &ForceContext,
-    soa: &mut [Vec<f64>; 9],
+    mut soa: [&mut [f64]; 9],
     f: &mut [Vec3],
 ) {
     let n = ctx.x.len();
     let par = par.at_least(n, 2 * BLOCK);
     {
         let bufs = soa.each_mut().map(|b| &mut b[..n]);
-        parallel::for_chunks(
-            par,
-            bufs,
-            BLOCK,
-            &|base, [px, py, pz, vx, vy, vz, fx, fy, fz]| {
-                let len = px.len();
-                transpose(&ctx.x[base..base + len], [px, py, pz]);
-                transpose(&ctx.v[base..base + len], [vx, vy, vz]);
-                fx.fill(0.0);
-                fy.fill(0.0);
-                fz.fill(0.0);
-            },
-        );
+        parallel::for_chunks(par, bufs, BLOCK, &|base, bufs| {
+            let len = bufs[0].len();
+            let (x, v) = (&ctx.x[base..base + len], &ctx.v[base..base + len]);
+            #[cfg(target_arch = "x86_64")]
+            if isa == Isa::Avx512 {
+                // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
+                return unsafe { avx512::transpose(x, v, bufs) };
+            }
+            let [px, py, pz, vx, vy, vz, fx, fy, fz] = bufs;
+            transpose(x, [px, py, pz]);
+            transpose(v, [vx, vy, vz]);
+            fx.fill(0.0);
+            fy.fill(0.0);
+            fz.fill(0.0);
+        });
     }
     let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa;
     let state = State {
@@ -240,7 +310,7 @@ fn evaluate(
     schedule.run(
         par,
         [&mut fx[..n], &mut fy[..n], &mut fz[..n]],
-        &|items, base, out| tile(runs, items, &state, base, out),
+        &|items, base, out| tile(isa, runs, items, &state, base, out),
     );
     let (fx, fy, fz) = (&fx[..n], &fy[..n], &fz[..n]);
     parallel::for_chunks(par, [f], BLOCK, &|base, [f]| {
@@ -250,6 +320,11 @@ fn evaluate(
             &fy[base..base + len],
             &fz[base..base + len],
         );
+        #[cfg(target_arch = "x86_64")]
+        if isa == Isa::Avx512 {
+            // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
+            return unsafe { avx512::add_back(f, [fx, fy, fz]) };
+        }
         for (fi, ((fx, fy), fz)) in f.iter_mut().zip(fx.iter().zip(fy).zip(fz)) {
             fi.x += fx;
             fi.y += fy;
@@ -274,107 +349,44 @@ fn transpose(v: &[Vec3], [x, y, z]: [&mut [f64]; 3]) {
 }
 
 /// Positions and velocities as coordinate arrays (padded by [`LANES`]).
-struct State<'a> {
-    x: [&'a [f64]; 3],
-    v: [&'a [f64]; 3],
+pub(super) struct State<'a> {
+    pub(super) x: [&'a [f64]; 3],
+    pub(super) v: [&'a [f64]; 3],
 }
 
 /// A window of the force accumulators as coordinate arrays, starting at
 /// particle `base`.
-type Out<'a> = [&'a mut [f64]; 3];
+pub(super) type Out<'a> = [&'a mut [f64]; 3];
 
-/// How a chunk computes `1/√q` for its lanes, and `a b + c`.
-trait InvSqrt {
-    fn inv_sqrt<const W: usize>(q: [f64; W]) -> [f64; W];
-
-    /// `a b + c`: fused (one rounding) where the instruction set has it.
-    #[inline(always)]
-    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
-        a * b + c
+/// The pieces `items` of one slab, with the kernel compiled for `isa`.
+fn tile(isa: Isa, runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
+    match isa {
+        // SAFETY: Isa::Avx512 is only chosen with AVX-512F present; the
+        // state arrays are padded by LANES (SpringCache::apply_with).
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { avx512::tile(runs, items, st, base, out) },
+        // SAFETY: Isa::Avx2 is only chosen with AVX2 present.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { tile_avx2(runs, items, st, base, out) },
+        Isa::Portable => pieces(runs, items, st, base, out),
     }
-}
-
-/// `1/√q` exactly as the scalar law computes it.
-struct Exact;
-
-impl InvSqrt for Exact {
-    #[inline(always)]
-    fn inv_sqrt<const W: usize>(q: [f64; W]) -> [f64; W] {
-        q.map(|q| 1.0 / q.sqrt())
-    }
-}
-
-/// `rsqrt14` and two Newton steps (AVX-512 only).
-#[cfg(target_arch = "x86_64")]
-struct Estimate;
-
-#[cfg(target_arch = "x86_64")]
-impl InvSqrt for Estimate {
-    #[inline(always)]
-    fn inv_sqrt<const W: usize>(q: [f64; W]) -> [f64; W] {
-        if W != LANES {
-            return Exact::inv_sqrt(q);
-        }
-        let mut y = [0.0; W];
-        // SAFETY: only called from `tile_avx512`, which runs only after
-        // AVX-512F was detected; the pointers cover exactly 8 numbers.
-        unsafe {
-            use std::arch::x86_64::{_mm512_loadu_pd, _mm512_rsqrt14_pd, _mm512_storeu_pd};
-            _mm512_storeu_pd(
-                y.as_mut_ptr(),
-                _mm512_rsqrt14_pd(_mm512_loadu_pd(q.as_ptr())),
-            );
-        }
-        for _ in 0..2 {
-            for (y, q) in y.iter_mut().zip(&q) {
-                *y *= (-0.5 * q).mul_add(*y * *y, 1.5);
-            }
-        }
-        y
-    }
-
-    /// AVX-512F implies FMA: one `vfmadd` instruction.
-    #[inline(always)]
-    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
-        a.mul_add(b, c)
-    }
-}
-
-/// The pieces `items` of one slab, with the kernel compiled for the best
-/// instruction set this CPU has.
-fn tile(runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { tile_avx512(runs, items, st, base, out) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { tile_avx2(runs, items, st, base, out) };
-        }
-    }
-    pieces::<Exact>(runs, items, st, base, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn tile_avx512(runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
-    pieces::<Estimate>(runs, items, st, base, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn tile_avx2(runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
-    pieces::<Exact>(runs, items, st, base, out)
+    pieces(runs, items, st, base, out)
 }
 
+/// The portable kernel: each piece computed [`LANES`] springs at a time
+/// into a buffer, then added to its `a` particles and subtracted from its
+/// `b` particles.
 #[inline(always)]
-fn pieces<S: InvSqrt>(runs: &[Run], items: &[u32], st: &State, base: usize, mut out: Out) {
+fn pieces(runs: &[Run], items: &[u32], st: &State, base: usize, mut out: Out) {
     let mut forces = [[0.0; PIECE]; 3];
     for &i in items {
         let run = &runs[i as usize];
-        piece::<S>(run, st, &mut forces);
+        piece(run, st, &mut forces);
         let len = run.len;
         let (a, b) = (run.a0 - base, run.b0 - base);
         for (f, s) in out.iter_mut().zip(&forces) {
@@ -402,10 +414,10 @@ fn pieces<S: InvSqrt>(runs: &[Run], items: &[u32], st: &State, base: usize, mut 
 /// the just-issued stores of the first (a store-forwarding stall when they
 /// partly overlap).
 #[inline(always)]
-fn piece<S: InvSqrt>(run: &Run, st: &State, forces: &mut [[f64; PIECE]; 3]) {
+fn piece(run: &Run, st: &State, forces: &mut [[f64; PIECE]; 3]) {
     let full = run.len / LANES * LANES;
     for k in (0..full).step_by(LANES) {
-        let s = chunk::<S, LANES>(run, k, st);
+        let s = chunk(run, k, st);
         for (f, s) in forces.iter_mut().zip(&s) {
             f[k..k + LANES].copy_from_slice(s);
         }
@@ -414,7 +426,7 @@ fn piece<S: InvSqrt>(run: &Run, st: &State, forces: &mut [[f64; PIECE]; 3]) {
         // The tail as one more full chunk: the lanes past the run's end read
         // the particles that follow (or the buffers' padding) and their
         // results, possibly NaN, are dropped.
-        let s = chunk::<S, LANES>(run, full, st);
+        let s = chunk(run, full, st);
         let rest = run.len - full;
         for (f, s) in forces.iter_mut().zip(&s) {
             f[full..run.len].copy_from_slice(&s[..rest]);
@@ -422,10 +434,11 @@ fn piece<S: InvSqrt>(run: &Run, st: &State, forces: &mut [[f64; PIECE]; 3]) {
     }
 }
 
-/// The forces on the `a` particles of `W` consecutive springs of a run,
-/// starting at its `k`-th.
+/// The forces on the `a` particles of [`LANES`] consecutive springs of a
+/// run, starting at its `k`-th: the scalar law's arithmetic, lane by lane.
 #[inline(always)]
-fn chunk<S: InvSqrt, const W: usize>(run: &Run, k: usize, st: &State) -> [[f64; W]; 3] {
+fn chunk(run: &Run, k: usize, st: &State) -> [[f64; LANES]; 3] {
+    const W: usize = LANES;
     let (a, b) = (run.a0 + k, run.b0 + k);
     let load = |s: &[f64], at: usize| -> [f64; W] { s[at..at + W].try_into().expect("W entries") };
     let (xa, ya, za) = (load(st.x[0], a), load(st.x[1], a), load(st.x[2], a));
@@ -438,21 +451,17 @@ fn chunk<S: InvSqrt, const W: usize>(run: &Run, k: usize, st: &State) -> [[f64; 
         l[0][i] = xa[i] - xb[i];
         l[1][i] = ya[i] - yb[i];
         l[2][i] = za[i] - zb[i];
-        q[i] = S::mul_add(
-            l[2][i],
-            l[2][i],
-            S::mul_add(l[1][i], l[1][i], l[0][i] * l[0][i]),
-        );
+        q[i] = l[2][i] * l[2][i] + (l[1][i] * l[1][i] + l[0][i] * l[0][i]);
     }
-    let inv = S::inv_sqrt(q);
+    let inv = q.map(|q| 1.0 / q.sqrt());
     let mut s = [[0.0; W]; 3];
     // −ks (L − r) − kd l̇·l / L, as −ks L + ks r − (kd l̇·l) / L.
     let (nks, ksr, nkd) = (-run.ks, run.ks * run.rest, -run.kd);
     for i in 0..W {
         let length = q[i] * inv[i];
         let (dx, dy, dz) = (uxa[i] - uxb[i], uya[i] - uyb[i], uza[i] - uzb[i]);
-        let ldot = S::mul_add(dz, l[2][i], S::mul_add(dy, l[1][i], dx * l[0][i]));
-        let neg_mag = S::mul_add(nkd * ldot, inv[i], S::mul_add(nks, length, ksr));
+        let ldot = dz * l[2][i] + (dy * l[1][i] + dx * l[0][i]);
+        let neg_mag = nkd * ldot * inv[i] + (nks * length + ksr);
         let c = neg_mag * inv[i];
         s[0][i] = l[0][i] * c;
         s[1][i] = l[1][i] * c;
@@ -467,8 +476,9 @@ mod tests {
     use crate::force::Force;
 
     /// Springs along rows and columns of a jittered grid, so that they form
-    /// runs of every length and offset (including `b = a + 1`, where a
-    /// chunk's `a` and `b` ranges overlap), plus a few stray springs.
+    /// runs of every length and offset (including `b = a + d` with d < 8,
+    /// where a chunk's `a` and `b` ranges overlap, and runs with b < a),
+    /// plus a few stray springs.
     fn grid(n: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<DampedSpring>) {
         let mut seed = 0x9E37_79B9_7F4A_7C15u64;
         let mut rnd = move || {
@@ -493,6 +503,15 @@ mod tests {
         for d in [1, 2, n - 1, n, n + 1, 2 * n] {
             for a in 0..n * n - d {
                 springs.push(DampedSpring::new(a, a + d, 0.9, 30.0, 0.4));
+            }
+        }
+        if n >= 9 {
+            // Runs listed b < a (the kernel orients them), and near offsets
+            // other than 1 and 2 (the register shift for every d < 8).
+            for d in [3, 5, 7] {
+                for a in 0..n * n - d {
+                    springs.push(DampedSpring::new(a + d, a, 0.9 * d as f64, 20.0, 0.3));
+                }
             }
         }
         springs.push(DampedSpring::new(5, 3, 1.0, 10.0, 0.0));
@@ -522,29 +541,32 @@ mod tests {
                 n >= 9,
                 "n = {n}: only the larger grids form long runs"
             );
-            let mut batched = vec![Vec3::zeros(); x.len()];
-            DampedSpring::apply_all(&springs, &mut cache, &ctx, &mut batched);
-            // Split over threads: the same bits.
-            let mut split = vec![Vec3::zeros(); x.len()];
-            parallel::scoped(Par::new(true), || {
-                DampedSpring::apply_all(&springs, &mut cache, &ctx, &mut split)
-            });
-            assert!(
-                batched.iter().zip(&split).all(|(a, b)| a
-                    .iter()
-                    .zip(b.iter())
-                    .all(|(a, b)| a.to_bits() == b.to_bits())),
-                "n = {n}: threads changed the result"
-            );
-            // Per-particle sums of up to ~12 terms of size ≈ 30 N, computed
-            // in a different order and with 1/|l| from a Newton-refined
-            // estimate: a few ulp of the terms.
-            let scale = springs.iter().map(|s| s.ks).fold(0.0, f64::max) * 2.0;
-            for (i, (a, b)) in scalar.iter().zip(&batched).enumerate() {
+            // Every kernel this CPU can run (AVX-512, AVX2, portable).
+            for isa in Isa::available() {
+                let mut batched = vec![Vec3::zeros(); x.len()];
+                cache.apply_with(isa, &springs, &ctx, &mut batched);
+                // Split over threads: the same bits.
+                let mut split = vec![Vec3::zeros(); x.len()];
+                parallel::scoped(Par::new(true), || {
+                    cache.apply_with(isa, &springs, &ctx, &mut split)
+                });
                 assert!(
-                    (a - b).norm() <= 1e-13 * scale,
-                    "n = {n}, particle {i}: {a:?} vs {b:?}"
+                    batched.iter().zip(&split).all(|(a, b)| a
+                        .iter()
+                        .zip(b.iter())
+                        .all(|(a, b)| a.to_bits() == b.to_bits())),
+                    "n = {n}, {isa:?}: threads changed the result"
                 );
+                // Per-particle sums of up to ~12 terms of size ≈ 30 N,
+                // computed in a different order and with 1/|l| from a
+                // Newton-refined estimate: a few ulp of the terms.
+                let scale = springs.iter().map(|s| s.ks).fold(0.0, f64::max) * 2.0;
+                for (i, (a, b)) in scalar.iter().zip(&batched).enumerate() {
+                    assert!(
+                        (a - b).norm() <= 1e-13 * scale,
+                        "n = {n}, {isa:?}, particle {i}: {a:?} vs {b:?}"
+                    );
+                }
             }
         }
     }

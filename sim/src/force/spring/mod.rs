@@ -23,6 +23,8 @@
 //! the evaluation is refused by the system with
 //! [`SimError::SingularForce`](crate::SimError::SingularForce).
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 mod batch;
 
 pub use batch::SpringCache;
