@@ -23,6 +23,11 @@
 //! `−ks JᵀJ` part is never lost, as a per-term test on `s_k H_k` would do.
 //! (Issue 6: this replaced a heuristic that kept `s_k H_k` when its
 //! diagonal entries were non-positive, which does not prove definiteness.)
+//!
+//! A group is evaluated by the batched kernel of [`batch`]: runs of forces
+//! whose particles advance together are vectorised across forces.
+
+mod batch;
 
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
 use crate::constraint::Constraint;
@@ -67,11 +72,14 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
     }
 }
 
-/// The thread schedule of an energy-force group (see [`crate::parallel`]):
-/// forces go to slabs by the particles they touch, so that the group adds
-/// its forces on any number of threads with the same bits.
+/// The layout and thread schedule of an energy-force group (see
+/// [`batch`] and [`crate::parallel`]): runs of forces cut into pieces, and
+/// the pieces put on slabs by the particles they touch, so that the group
+/// adds its forces on any number of threads with the same bits.
 #[derive(Debug, Default)]
 pub struct EnergyCache {
+    /// The pieces, derived by [`Force::prepare`] (or on first use).
+    layout: batch::Layout,
     /// Built for the particle count it holds; rebuilt when it changes.
     schedule: Option<SlabSchedule>,
 }
@@ -95,6 +103,21 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
                 f[p - base] += e.jac[k][i] * s;
             }
         }
+    }
+
+    /// The terms `Σ_k (−ks C_k − kd Ċ_k) J_ki` this force adds to each of
+    /// its particles `i`, at positions `x` and velocities `v`.
+    #[inline(always)]
+    fn terms(&self, x: &[Vec3; N], v: &[Vec3; N], t: f64) -> [Vec3; N] {
+        let e = self.constraint.eval(x, v, t);
+        let mut out = [Vec3::zeros(); N];
+        for k in 0..D {
+            let s = -self.ks * e.c[k] - self.kd * e.cdot[k];
+            for (o, j) in out.iter_mut().zip(&e.jac[k]) {
+                *o += j * s;
+            }
+        }
+        out
     }
 }
 
@@ -123,33 +146,36 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
         self.add_into(ctx, f, 0);
     }
 
-    fn prepare(_forces: &[Self], cache: &mut EnergyCache) {
+    fn prepare(forces: &[Self], cache: &mut EnergyCache) {
+        cache.layout = batch::Layout::new(forces);
         cache.schedule = None;
     }
 
-    /// The group on a [`SlabSchedule`]: in parallel when
-    /// [`parallel::current`] allows, with the same bits on any number of
-    /// threads. Each force is [`apply`](Force::apply)'s arithmetic; only the
-    /// order in which a particle receives its terms is the schedule's.
+    /// The group by the batched kernel of [`batch`], its pieces on a
+    /// [`SlabSchedule`]: in parallel when [`parallel::current`] allows,
+    /// with the same bits on any number of threads. Each force is
+    /// [`apply`](Force::apply)'s arithmetic; only the order in which a
+    /// particle receives its terms is the layout's and the schedule's.
     fn apply_all(forces: &[Self], cache: &mut EnergyCache, ctx: &ForceContext, f: &mut [Vec3]) {
+        if cache.layout.forces != forces.len() {
+            // Not prepared for this group (a direct call): derive it now.
+            Self::prepare(forces, cache);
+        }
+        if !cache.layout.usable {
+            // Too large for the compact layout: the plain loop.
+            forces.iter().for_each(|force| force.add_into(ctx, f, 0));
+            return;
+        }
         let n = ctx.x.len();
         if cache.schedule.as_ref().map(SlabSchedule::len) != Some(n) {
-            let spans: Vec<_> = forces
-                .iter()
-                .map(|force| {
-                    let lo = force.particles.iter().copied().min().unwrap_or(0);
-                    let hi = force.particles.iter().copied().max().map_or(0, |p| p + 1);
-                    lo..hi
-                })
-                .collect();
+            let spans = cache.layout.spans(forces);
             cache.schedule = Some(SlabSchedule::new(n, &spans, MIN_SLAB));
         }
         let schedule = cache.schedule.as_ref().expect("built above");
+        let layout = &cache.layout;
         let par = parallel::current().at_least(forces.len(), PARALLEL_MIN_FORCES);
         schedule.run(par, [f], &|items, base, [f]| {
-            for &i in items {
-                forces[i as usize].add_into(ctx, f, base);
-            }
+            batch::tile(forces, layout, items, ctx, base, f);
         });
     }
 

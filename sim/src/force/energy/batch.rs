@@ -1,0 +1,556 @@
+//! The batched evaluation of an energy-force group: runs, lanes, two-sweep
+//! scatter.
+//!
+//! Every force is the law of eq. 2 exactly as
+//! [`EnergyForce::apply`](crate::force::Force::apply) computes it,
+//! `fᵢ = Σ_k (−ks C_k − kd Ċ_k) J_ki`, with the generated straight-line
+//! [`Constraint::eval`]; the kernel changes only how the group is walked
+//! and summed:
+//!
+//! * **Runs.** [`Layout::new`] sorts the group by *shape* (the offsets
+//!   `p_i − p_0` of a force's particles) and first particle, and cuts it
+//!   into maximal stretches of forces `k = 0, 1, …` whose particles advance
+//!   together, `p_i(k) = p_i(0) + k` for every `i`, and whose positions in
+//!   the group form an arithmetic progression `first + k · stride` (forces
+//!   added row by row, or interleaved kind by kind as a cloth adds its
+//!   structural and shear springs per particle, or in reverse). Parameters,
+//!   `ks` and `kd` may differ from force to force. Runs are cut into pieces
+//!   of at most [`PIECE`] forces; forces in no run of at least
+//!   [`MIN_RUN`] are evaluated one by one, in group order.
+//! * **Lanes.** Inside a piece every load is from a contiguous slice
+//!   (`x[p_i(0) + k]`, `v[p_i(0) + k]`) and the loop over `k` calls the
+//!   inlined generated `eval` with no dependence between iterations, so
+//!   the compiler vectorises it: eight forces per AVX-512 register (AVX2:
+//!   four), the instruction set chosen at run time. The generated code is
+//!   plain `f64` arithmetic without fused multiply-adds, and vector square
+//!   roots and divisions are correctly rounded, so a lane computes the same
+//!   bits as the scalar `eval`.
+//! * **Scatter.** A piece's per-particle terms are kept in a small buffer
+//!   and added afterwards in `N` sweeps, one per particle slot (the
+//!   `a`-ends, then the `b`-ends, …): within a sweep the particles are
+//!   distinct and consecutive, so the sweep is a contiguous vector update,
+//!   and the sweeps run one after the other, so they are correct when the
+//!   ranges overlap (a chain's `b` is the next link's `a`).
+//! * **Threads.** Pieces are the items of a [`SlabSchedule`] (see
+//!   [`crate::parallel`]). A particle receives its terms in an order fixed
+//!   by the layout and the schedule, both functions of the forces alone,
+//!   so the group's forces are the same bits on any number of threads. The
+//!   order differs from a plain loop over [`apply`](crate::force::Force::apply),
+//!   so the sums agree with it to rounding, not bit for bit; for `D > 1` the
+//!   components' terms are summed before they are added.
+
+use super::EnergyForce;
+use crate::constraint::Constraint;
+use crate::force::ForceContext;
+use crate::Vec3;
+
+/// Longest piece (forces); bounds the term buffer of the scatter.
+pub(super) const PIECE: usize = 64;
+
+/// How many pieces ahead [`tile_with`] prefetches a piece's first force.
+const PREFETCH: usize = 4;
+
+/// Ask for the cache line holding `value` (a hint; no effect on results).
+#[inline(always)]
+fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and `value` is a valid reference.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>((value as *const T).cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
+}
+
+/// Runs shorter than this are evaluated force by force.
+pub(super) const MIN_RUN: usize = 4;
+
+/// Forces `first + k · stride`, `k < len`, of a group whose particles are
+/// those of the first force plus `k`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Piece {
+    /// Position of the piece's first force in the group.
+    pub(super) first: u32,
+    /// Step between the group positions of consecutive forces.
+    pub(super) stride: i32,
+    /// Number of forces, `2 ..= PIECE`.
+    pub(super) len: u32,
+    /// Whether every force of the piece has the same parameters, `ks` and
+    /// `kd` (bit for bit): then the first force's constraint serves every
+    /// lane, with nothing loaded per force.
+    pub(super) uniform: bool,
+}
+
+impl Piece {
+    /// Group position of the `k`-th force.
+    #[inline(always)]
+    fn at(&self, k: usize) -> usize {
+        (self.first as isize + k as isize * self.stride as isize) as usize
+    }
+}
+
+/// The pieces of a group, in the order of the lowest particle they touch,
+/// and the forces in no run, in group order.
+///
+/// The items of the thread schedule are `0..pieces.len()` for the pieces,
+/// then `pieces.len() + j` for `singles[j]`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub(super) struct Layout {
+    pub(super) pieces: Vec<Piece>,
+    pub(super) singles: Vec<u32>,
+    /// The number of forces the layout was derived from.
+    pub(super) forces: usize,
+    /// False when the group is too large for the compact indices (then
+    /// the caller loops over the forces).
+    pub(super) usable: bool,
+}
+
+impl Layout {
+    /// Derive the runs of `forces` (see the module docs).
+    pub(super) fn new<C: Constraint<N, D>, const N: usize, const D: usize>(
+        forces: &[EnergyForce<C, N, D>],
+    ) -> Self {
+        let fits = forces.len() <= i32::MAX as usize
+            && forces
+                .iter()
+                .all(|f| f.particles.iter().all(|&p| p < isize::MAX as usize));
+        if !fits {
+            // Too many forces for the compact pieces: one force per piece
+            // would not fit either; the caller falls back to the plain loop.
+            return Self {
+                forces: forces.len(),
+                ..Self::default()
+            };
+        }
+        let shape = |f: &EnergyForce<C, N, D>| -> [isize; N] {
+            let p0 = f.particles.first().copied().unwrap_or(0) as isize;
+            f.particles.map(|p| p as isize - p0)
+        };
+        let first_particle = |f: &EnergyForce<C, N, D>| f.particles.first().copied().unwrap_or(0);
+        let mut order: Vec<u32> = (0..forces.len() as u32).collect();
+        order.sort_by_cached_key(|&i| {
+            let f = &forces[i as usize];
+            (shape(f), first_particle(f), i)
+        });
+        let mut pieces = Vec::with_capacity(forces.len() / PIECE + 1);
+        let mut singles = Vec::new();
+        let mut j = 0;
+        while j < order.len() {
+            let head = &forces[order[j] as usize];
+            let (s0, p0) = (shape(head), first_particle(head));
+            let stride = order
+                .get(j + 1)
+                .map_or(1, |&next| next as i64 - order[j] as i64);
+            let mut len = 1;
+            while let Some(&next) = order.get(j + len) {
+                let f = &forces[next as usize];
+                let follows = shape(f) == s0
+                    && first_particle(f) == p0 + len
+                    && next as i64 - order[j + len - 1] as i64 == stride;
+                if !follows {
+                    break;
+                }
+                len += 1;
+            }
+            if len < MIN_RUN || N == 0 {
+                singles.extend_from_slice(&order[j..j + len]);
+            } else {
+                let mut k = 0;
+                while k < len {
+                    let here = PIECE.min(len - k);
+                    let members = &order[j + k..j + k + here];
+                    let key = constants(&forces[members[0] as usize]);
+                    let uniform = members
+                        .iter()
+                        .all(|&m| constants(&forces[m as usize]) == key);
+                    pieces.push(Piece {
+                        first: members[0],
+                        stride: stride as i32,
+                        len: here as u32,
+                        uniform,
+                    });
+                    k += here;
+                }
+            }
+            j += len;
+        }
+        let lowest = |p: &Piece| forces[p.first as usize].particles.iter().copied().min();
+        pieces.sort_by_key(|p| (lowest(p), p.first));
+        singles.sort_unstable();
+        Self {
+            pieces,
+            singles,
+            forces: forces.len(),
+            usable: true,
+        }
+    }
+
+    /// The particles each piece writes to (for the slab schedule).
+    pub(super) fn spans<C: Constraint<N, D>, const N: usize, const D: usize>(
+        &self,
+        forces: &[EnergyForce<C, N, D>],
+    ) -> Vec<std::ops::Range<usize>> {
+        let span = |first: u32, len: usize| {
+            let p = &forces[first as usize].particles;
+            let lo = p.iter().copied().min().unwrap_or(0);
+            let hi = p.iter().copied().max().map_or(0, |p| p + len);
+            lo..hi
+        };
+        let pieces = self.pieces.iter().map(|p| span(p.first, p.len as usize));
+        pieces
+            .chain(self.singles.iter().map(|&i| span(i, 1)))
+            .collect()
+    }
+}
+
+/// The bits of what a force's evaluation depends on besides its
+/// particles: parameters, `ks`, `kd`. (The constraint trait's contract:
+/// particles and parameters are the whole constraint, see
+/// [`Constraint::from_parts`]; the particle indices only say where `x`
+/// comes from, so a constraint with equal parameters evaluates any lane.)
+fn constants<C: Constraint<N, D>, const N: usize, const D: usize>(
+    force: &EnergyForce<C, N, D>,
+) -> Vec<u64> {
+    let mut key: Vec<u64> = force
+        .constraint
+        .parameters()
+        .iter()
+        .map(|p| p.to_bits())
+        .collect();
+    key.extend([force.ks.to_bits(), force.kd.to_bits()]);
+    key
+}
+
+/// The items `items` of one slab into the window `f` of the accumulators
+/// that starts at particle `base`, with the kernel compiled for the best
+/// instruction set this CPU has.
+pub(super) fn tile<C: Constraint<N, D>, const N: usize, const D: usize>(
+    forces: &[EnergyForce<C, N, D>],
+    layout: &Layout,
+    items: &[u32],
+    ctx: &ForceContext,
+    base: usize,
+    f: &mut [Vec3],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F, checked just above.
+            return unsafe { tile_avx512(forces, layout, items, ctx, base, f) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { tile_avx2(forces, layout, items, ctx, base, f) };
+        }
+    }
+    tile_with(forces, layout, items, ctx, base, f)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tile_avx512<C: Constraint<N, D>, const N: usize, const D: usize>(
+    forces: &[EnergyForce<C, N, D>],
+    layout: &Layout,
+    items: &[u32],
+    ctx: &ForceContext,
+    base: usize,
+    f: &mut [Vec3],
+) {
+    tile_with(forces, layout, items, ctx, base, f)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tile_avx2<C: Constraint<N, D>, const N: usize, const D: usize>(
+    forces: &[EnergyForce<C, N, D>],
+    layout: &Layout,
+    items: &[u32],
+    ctx: &ForceContext,
+    base: usize,
+    f: &mut [Vec3],
+) {
+    tile_with(forces, layout, items, ctx, base, f)
+}
+
+#[inline(always)]
+fn tile_with<C: Constraint<N, D>, const N: usize, const D: usize>(
+    forces: &[EnergyForce<C, N, D>],
+    layout: &Layout,
+    items: &[u32],
+    ctx: &ForceContext,
+    base: usize,
+    f: &mut [Vec3],
+) {
+    let mut terms = [[Vec3::zeros(); PIECE]; N];
+    let pieces = layout.pieces.len();
+    for (j, &i) in items.iter().enumerate() {
+        // The pieces go in the order of their particles, their first forces
+        // in no order a prefetcher follows: ask for one a few pieces ahead.
+        if let Some(ahead) = items
+            .get(j + PREFETCH)
+            .and_then(|&a| layout.pieces.get(a as usize))
+        {
+            prefetch(&forces[ahead.first as usize]);
+        }
+        let i = i as usize;
+        let Some(piece) = layout.pieces.get(i) else {
+            forces[layout.singles[i - pieces] as usize].add_into(ctx, f, base);
+            continue;
+        };
+        let len = piece.len as usize;
+        let head = &forces[piece.first as usize];
+        if piece.uniform {
+            run_terms(len, head.particles, ctx, |_| head, &mut terms);
+        } else if piece.stride == 1 {
+            let run = &forces[piece.first as usize..][..len];
+            run_terms(len, head.particles, ctx, |k| &run[k], &mut terms);
+        } else {
+            run_terms(
+                len,
+                head.particles,
+                ctx,
+                |k| &forces[piece.at(k)],
+                &mut terms,
+            );
+        }
+        scatter(head.particles, len, &terms, base, f);
+    }
+}
+
+/// The per-particle terms of the `len ≤ PIECE` forces `lane(k)` whose
+/// particles are `p0 + k`, into `terms[i][k]`: the loop the compiler
+/// vectorises (`lane` is a constant, a contiguous or a strided read).
+#[inline(always)]
+fn run_terms<'a, C: Constraint<N, D>, const N: usize, const D: usize>(
+    len: usize,
+    p0: [usize; N],
+    ctx: &ForceContext,
+    lane: impl Fn(usize) -> &'a EnergyForce<C, N, D>,
+    terms: &mut [[Vec3; PIECE]; N],
+) {
+    let len = len.min(PIECE);
+    let xs: [&[Vec3]; N] = p0.map(|p| &ctx.x[p..p + len]);
+    let vs: [&[Vec3]; N] = p0.map(|p| &ctx.v[p..p + len]);
+    for k in 0..len {
+        let x: [Vec3; N] = std::array::from_fn(|i| xs[i][k]);
+        let v: [Vec3; N] = std::array::from_fn(|i| vs[i][k]);
+        let t = lane(k).terms(&x, &v, ctx.t);
+        for (buf, t) in terms.iter_mut().zip(t) {
+            buf[k] = t;
+        }
+    }
+}
+
+/// Add the terms of a piece of `len` forces on particles `p0 + k` into the
+/// window `f` (from particle `base`): one contiguous sweep per particle
+/// slot, the sweeps one after the other.
+#[inline(always)]
+fn scatter<const N: usize>(
+    p0: [usize; N],
+    len: usize,
+    terms: &[[Vec3; PIECE]; N],
+    base: usize,
+    f: &mut [Vec3],
+) {
+    for (p, terms) in p0.iter().zip(terms) {
+        let at = p - base;
+        for (f, t) in f[at..at + len].iter_mut().zip(&terms[..len]) {
+            *f += t;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::constraint::{Distance, TriangleArea};
+    use crate::force::Force;
+    use crate::parallel::{self, Par};
+
+    /// xorshift64: a small deterministic generator in [−½, ½).
+    fn rng(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
+    /// A jittered `n × n` grid.
+    fn grid(n: usize) -> (Vec<Vec3>, Vec<Vec3>) {
+        let mut rnd = rng(0x9E37_79B9_7F4A_7C15);
+        let mut x = Vec::new();
+        let mut v = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                x.push(Vec3::new(
+                    j as f64 + 0.3 * rnd(),
+                    i as f64 + 0.3 * rnd(),
+                    0.3 * rnd(),
+                ));
+                v.push(Vec3::new(rnd(), rnd(), rnd()));
+            }
+        }
+        (x, v)
+    }
+
+    /// The plain loop over `apply`, and the batched group on one and on two
+    /// threads: the threads give the same bits, the loop the same forces
+    /// to rounding (`tol` of the largest term).
+    fn check<C: Constraint<N, D>, const N: usize, const D: usize>(
+        forces: &[EnergyForce<C, N, D>],
+        x: &[Vec3],
+        v: &[Vec3],
+        tol: f64,
+    ) -> Layout {
+        let mass = vec![1.0; x.len()];
+        let ctx = ForceContext {
+            x,
+            v,
+            mass: &mass,
+            t: 0.3,
+        };
+        let mut plain = vec![Vec3::zeros(); x.len()];
+        let mut largest = 0.0f64;
+        for force in forces {
+            let mut one = vec![Vec3::zeros(); x.len()];
+            force.apply(&ctx, &mut one);
+            largest = one.iter().map(|f| f.amax()).fold(largest, f64::max);
+            force.apply(&ctx, &mut plain);
+        }
+        let mut cache = super::super::EnergyCache::default();
+        EnergyForce::prepare(forces, &mut cache);
+        let mut one = vec![Vec3::zeros(); x.len()];
+        parallel::scoped(Par::SEQUENTIAL, || {
+            EnergyForce::apply_all(forces, &mut cache, &ctx, &mut one)
+        });
+        let mut two = vec![Vec3::zeros(); x.len()];
+        parallel::scoped(Par::new(true), || {
+            EnergyForce::apply_all(forces, &mut cache, &ctx, &mut two)
+        });
+        let bits = |f: &[Vec3]| -> Vec<u64> {
+            f.iter()
+                .flat_map(|f| f.iter().map(|e| e.to_bits()))
+                .collect()
+        };
+        assert_eq!(bits(&one), bits(&two), "threads changed the result");
+        for (i, (a, b)) in plain.iter().zip(&one).enumerate() {
+            assert!(
+                (a - b).amax() <= tol * largest,
+                "particle {i}: {a:?} vs {b:?}"
+            );
+        }
+        cache.layout
+    }
+
+    fn distance(x: &[Vec3], a: usize, b: usize, ks: f64) -> EnergyForce<Distance, 2, 1> {
+        let r = 0.9 * (x[a] - x[b]).norm();
+        Distance {
+            particles: [a, b],
+            r,
+        }
+        .spring(ks, 0.1 * ks)
+    }
+
+    #[test]
+    fn rows_interleaved_and_reversed_runs_match_the_plain_loop() {
+        let n = 40;
+        let (x, v) = grid(n);
+        let mut rnd = rng(7);
+        // Row by row for each offset (stride 1), then interleaved per
+        // particle (stride 2), all with per-force constants, then reversed
+        // with equal constants, and a few strays (including one across the
+        // whole grid).
+        let mut forces = Vec::new();
+        for d in [1, n] {
+            for a in 0..n * n - d {
+                forces.push(distance(&x, a, a + d, 30.0 + rnd()));
+            }
+        }
+        for a in 0..n * n - n - 1 {
+            forces.push(distance(&x, a, a + n + 1, 20.0));
+            forces.push(distance(&x, a + 1, a + n, 20.0));
+        }
+        for a in (0..n * n - 2).rev() {
+            let d = Distance {
+                particles: [a + 2, a],
+                r: 1.5,
+            };
+            forces.push(d.spring(5.0, 0.5));
+        }
+        forces.push(distance(&x, 0, n * n - 1, 1.0));
+        forces.push(distance(&x, 7, 3, 2.0));
+        let layout = check(&forces, &x, &v, 1e-14);
+        let run_forces: usize = layout.pieces.iter().map(|p| p.len as usize).sum();
+        assert_eq!(
+            run_forces,
+            forces.len() - 2,
+            "every force but the strays is in a run"
+        );
+        assert!(layout.pieces.iter().any(|p| p.stride == 2));
+        assert!(layout.pieces.iter().any(|p| p.stride == -1));
+        assert!(
+            layout.pieces.iter().any(|p| p.uniform) && layout.pieces.iter().any(|p| !p.uniform)
+        );
+        assert!(layout.pieces.iter().all(|p| (p.len as usize) <= PIECE));
+    }
+
+    #[test]
+    fn triangles_and_random_pairs_match_the_plain_loop() {
+        let n = 24;
+        let (x, v) = grid(n);
+        let p = |i: usize, j: usize| i * n + j;
+        let mut tris = Vec::new();
+        for i in 0..n - 1 {
+            for j in 0..n - 1 {
+                for particles in [
+                    [p(i, j), p(i + 1, j), p(i, j + 1)],
+                    [p(i + 1, j + 1), p(i, j + 1), p(i + 1, j)],
+                ] {
+                    tris.push(TriangleArea { particles, a0: 0.4 }.spring(3.0, 0.2));
+                }
+            }
+        }
+        let layout = check(&tris, &x, &v, 1e-14);
+        assert!(layout.pieces.iter().any(|p| p.uniform));
+        // Random pairs: no runs, force by force.
+        let mut rnd = rng(11);
+        let m = x.len();
+        let pick = |r: f64| (((r + 0.5) * m as f64) as usize).min(m - 1);
+        let pairs: Vec<_> = (0..2000)
+            .filter_map(|_| {
+                let (a, b) = (pick(rnd()), pick(rnd()));
+                (a != b).then(|| distance(&x, a, b, 10.0))
+            })
+            .collect();
+        let layout = check(&pairs, &x, &v, 1e-14);
+        assert!(layout.singles.len() > pairs.len() / 2);
+    }
+
+    #[test]
+    fn a_singular_lane_gives_non_finite_forces_on_its_own_particles() {
+        let n = 20;
+        let (mut x, v) = grid(n);
+        let forces: Vec<_> = (0..n * n - 1)
+            .map(|a| distance(&x, a, a + 1, 10.0))
+            .collect();
+        x[101] = x[100];
+        let mass = vec![1.0; x.len()];
+        let ctx = ForceContext {
+            x: &x,
+            v: &v,
+            mass: &mass,
+            t: 0.0,
+        };
+        let mut cache = super::super::EnergyCache::default();
+        EnergyForce::prepare(&forces, &mut cache);
+        let mut f = vec![Vec3::zeros(); x.len()];
+        EnergyForce::apply_all(&forces, &mut cache, &ctx, &mut f);
+        for (i, f) in f.iter().enumerate() {
+            let finite = f.iter().all(|e| e.is_finite());
+            assert_eq!(finite, !(100..=101).contains(&i), "particle {i}: {f:?}");
+        }
+    }
+}
