@@ -6,9 +6,11 @@
 //! system has planes, so a scene without planes runs no collision pass.
 //! Adaptive methods get the file's tolerances.
 //!
-//! For checkpoints, [`Stepper::memory`] gives the state a method carries
-//! from one step to the next beyond the particle system (an adaptive
-//! method's next step size), and [`Stepper::restore`] puts it back.
+//! For checkpoints, a [`Stepper`] forwards the runtime's
+//! [`Integrator::save`] / [`Integrator::restore`]: the memory a method
+//! carries from one step to the next beyond the particle system (Verlet's
+//! cached acceleration, an adaptive controller's step and error history,
+//! an implicit method's warm start).
 
 use crate::scene::{CollisionPolicy, IntegratorSettings};
 use phasespace_sim::collide::{Colliding, Policy};
@@ -22,7 +24,7 @@ pub fn integrator_names() -> impl Iterator<Item = &'static str> {
 
 /// A method: one of the runtime's, by name.
 pub enum Method {
-    /// A fixed-step method (no state a checkpoint needs beyond the system).
+    /// A fixed-step method, with the runtime's default settings.
     Fixed(Box<dyn Integrator>),
     /// Dormand–Prince 5(4).
     Dopri5(Dopri5),
@@ -76,13 +78,14 @@ impl Integrator for Method {
     fn step(&mut self, system: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
         self.as_dyn().step(system, dt)
     }
-}
 
-/// What a method carries between steps, for checkpoints.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Memory {
-    /// An adaptive method's next trial step size (s).
-    pub step_size: Option<f64>,
+    fn save(&self, system: &ParticleSystem) -> Vec<f64> {
+        self.as_ref_dyn().save(system)
+    }
+
+    fn restore(&mut self, system: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        self.as_dyn().restore(system, saved)
+    }
 }
 
 /// The method of a scene, with a collision pass only when it has planes.
@@ -116,39 +119,9 @@ impl Stepper {
         }
     }
 
-    fn method_mut(&mut self) -> &mut Method {
-        match self {
-            Stepper::Plain(m) => m,
-            Stepper::Colliding(c) => c.inner_mut(),
-        }
-    }
-
     /// Whether the collision pass runs.
     pub fn collides(&self) -> bool {
         matches!(self, Stepper::Colliding(_))
-    }
-
-    /// The state the method carries to its next step.
-    pub fn memory(&self) -> Memory {
-        Memory {
-            step_size: match self.method() {
-                Method::Fixed(_) => None,
-                Method::Dopri5(m) => m.step_size(),
-                Method::Dop853(m) => m.step_size(),
-            },
-        }
-    }
-
-    /// Put back what [`memory`](Self::memory) returned.
-    pub fn restore(&mut self, memory: &Memory) -> Result<(), SimError> {
-        if let Some(h) = memory.step_size {
-            match self.method_mut() {
-                Method::Fixed(_) => {}
-                Method::Dopri5(m) => m.set_step_size(h)?,
-                Method::Dop853(m) => m.set_step_size(h)?,
-            }
-        }
-        Ok(())
     }
 }
 
@@ -165,6 +138,20 @@ impl Integrator for Stepper {
         match self {
             Stepper::Plain(m) => m.step(system, dt),
             Stepper::Colliding(c) => c.step(system, dt),
+        }
+    }
+
+    fn save(&self, system: &ParticleSystem) -> Vec<f64> {
+        match self {
+            Stepper::Plain(m) => m.save(system),
+            Stepper::Colliding(c) => c.save(system),
+        }
+    }
+
+    fn restore(&mut self, system: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        match self {
+            Stepper::Plain(m) => m.restore(system, saved),
+            Stepper::Colliding(c) => c.restore(system, saved),
         }
     }
 }

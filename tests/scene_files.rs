@@ -281,8 +281,188 @@ fn rest_lengths_default_to_the_initial_configuration() {
     assert_eq!(l.scene.name, "ok");
 }
 
-fn resume_matches(file: &str, integrator: &str, total: f64, dt: f64, every: u64) {
-    let dir = std::env::temp_dir().join(format!("phasespace-ckpt-{file}-{integrator}"));
+const PAIR_OK: &str = "SoftRepulsion(stiffness: 10.0, radius: 1.5)";
+
+#[test]
+fn unknown_pair_law_is_an_error_with_its_line() {
+    check(
+        &with_line("        Pair(laws: [Repulsion(stiffness: 1.0, radius: 0.1)]),"),
+        7,
+        None,
+        "Repulsion",
+    );
+}
+
+#[test]
+fn bad_pair_law_values_name_the_field() {
+    check(
+        &with_line("        Pair(laws: [SoftRepulsion(stiffness: 10.0, radius: -0.01)]),"),
+        7,
+        Some("-0.01"),
+        "invalid radius -0.01",
+    );
+    check(
+        &with_line(&format!(
+            "        Pair(laws: [{PAIR_OK}, ShortRangeAttraction(strength: 1e-5, range: NaN)]),"
+        )),
+        7,
+        Some("NaN"),
+        "invalid range NaN",
+    );
+    check(
+        &with_line("        Pair(laws: [LennardJones(epsilon: -1.0, sigma: 0.1, cutoff: 0.25)]),"),
+        7,
+        Some("-1.0"),
+        "invalid epsilon",
+    );
+    check(
+        &with_line(&format!("        Pair(laws: [{PAIR_OK}], damping: -2.0),")),
+        7,
+        Some("-2.0"),
+        "invalid damping",
+    );
+}
+
+#[test]
+fn pair_subset_indices_are_checked() {
+    let src = with_line(&format!("        Pair(laws: [{PAIR_OK}], on: [0, 7]),"));
+    check(&src, 7, Some("7]"), "particle index 7 is out of range");
+    check(
+        &with_line(&format!("        Pair(laws: [{PAIR_OK}], on: [0, 0]),")),
+        7,
+        Some("0]"),
+        "particle 0 is listed twice",
+    );
+}
+
+#[test]
+fn pair_law_count_is_one_or_two() {
+    check(
+        &with_line("        Pair(laws: []),"),
+        7,
+        Some("[]"),
+        "a Pair has 0 laws",
+    );
+    check(
+        &with_line(&format!(
+            "        Pair(laws: [{PAIR_OK}, {PAIR_OK}, {PAIR_OK}]),"
+        )),
+        7,
+        Some("[Soft"),
+        "a Pair has 3 laws",
+    );
+}
+
+#[test]
+fn pair_constraints_must_be_two_particle_scalar_functions_with_parameters() {
+    check(
+        &with_line(
+            "        Pair(laws: [Constraint(name: \"angle\", params: {\"theta0\": 1.0}, ks: 1.0, kd: 0.0, cutoff: 0.1)]),",
+        ),
+        7,
+        Some("\"angle\""),
+        "`angle` takes 3 particles",
+    );
+    check(
+        &with_line(
+            "        Pair(laws: [Constraint(name: \"distanse\", ks: 1.0, kd: 0.0, cutoff: 0.1)]),",
+        ),
+        7,
+        Some("\"distanse\""),
+        "expected one of distance",
+    );
+    check(
+        &with_line(
+            "        Pair(laws: [Constraint(name: \"distance\", ks: 1.0, kd: 0.0, cutoff: 0.1)]),",
+        ),
+        7,
+        Some("\"distance\""),
+        "needs parameter `r`",
+    );
+    check(
+        &with_line(
+            "        Pair(laws: [Constraint(name: \"distance\", params: {\"r\": 0.05}, ks: 1.0, kd: -1.0, cutoff: 0.1)]),",
+        ),
+        7,
+        Some("-1.0"),
+        "invalid kd",
+    );
+}
+
+/// A `Pair` element is one `PairForce` on one grid, with the laws' forces
+/// summed: for the two particles 1 m apart, soft repulsion `k (R − r)`
+/// plus the attraction `−4ε r/r_c² (1 − r²/r_c²)` (closed forms), equal
+/// and opposite; a one-sided distance pushes apart with `ks (r₀ − r)`.
+#[test]
+fn pair_element_forces_match_the_closed_forms() {
+    let (k, big_r, eps, rc) = (10.0, 1.5, 0.3, 2.0);
+    // Two particles (0, 0, 0) and (1, 0, 0), the pair instead of gravity.
+    let two = |pair: &str| {
+        with_line("        Particle(mass: 1.0, x: (1.0, 0.0, 0.0)),")
+            .replace("Gravity(g: (0.0, -9.81, 0.0))", pair)
+    };
+    let src = two(&format!(
+        "Pair(laws: [SoftRepulsion(stiffness: {k:?}, radius: {big_r:?}), ShortRangeAttraction(strength: {eps:?}, range: {rc:?})])"
+    ));
+    let mut l = scene::from_str(&src, "pair.ron").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(l.system.forces().group_count(), 1, "one force group");
+    assert_eq!(l.system.forces().len(), 1, "one force (one grid)");
+    l.system.compute_forces().unwrap();
+    let f = l.system.force_accumulators();
+    let r: f64 = 1.0;
+    let along = k * (big_r - r) - 4.0 * eps * r / (rc * rc) * (1.0 - r * r / (rc * rc));
+    assert!((f[1].x - along).abs() < 1e-12, "{} vs {along}", f[1].x);
+    assert!((f[0].x + along).abs() < 1e-12 && f[0].y == 0.0);
+
+    let src = two(
+        "Pair(laws: [Constraint(name: \"distance\", params: {\"r\": 1.25}, ks: 8.0, kd: 0.5, cutoff: 1.5, one_sided: true)], on: [0, 1])",
+    );
+    let mut l = scene::from_str(&src, "pair.ron").unwrap_or_else(|e| panic!("{e}"));
+    l.system.compute_forces().unwrap();
+    let f = l.system.force_accumulators();
+    assert!((f[1].x - 8.0 * 0.25).abs() < 1e-12, "{}", f[1].x);
+    assert!((f[0].x + 8.0 * 0.25).abs() < 1e-12);
+}
+
+/// The blob uses one grid, and the run's passes say so; a scene without
+/// `Pair` says the grid is off.
+#[test]
+fn the_passes_show_the_spatial_grid_when_a_scene_uses_one() {
+    let grid_of = |file: &str| {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("examples/scenes")
+            .join(file);
+        let l = scene::load(&path).unwrap();
+        let stepper = Stepper::new(&l.scene.integrator, &l.system).unwrap();
+        run::passes(&l.scene, &l.system, &stepper)
+            .into_iter()
+            .find(|(p, _)| p == "spatial grid")
+            .unwrap()
+            .1
+    };
+    assert_eq!(
+        grid_of("blob.ron"),
+        "on (1 grid: soft repulsion + short-range attraction within 0.015 m among all 400 particles)"
+    );
+    assert_eq!(grid_of("bridge.ron"), "off (no pair interactions)");
+}
+
+/// Run `file` with `integrator` for `total` s in steps of `dt`,
+/// checkpointing every `every` steps; resume from the first checkpoint
+/// (with its integrator memory, or with it dropped when `forget`) and
+/// return (the uninterrupted final state, the resumed one) as bits.
+fn resume_pair(
+    file: &str,
+    integrator: &str,
+    total: f64,
+    dt: f64,
+    every: u64,
+    forget: bool,
+) -> (Vec<u64>, Vec<u64>) {
+    let dir = std::env::temp_dir().join(format!(
+        "phasespace-ckpt-{file}-{integrator}-{}",
+        if forget { "forget" } else { "keep" }
+    ));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -298,28 +478,65 @@ fn resume_matches(file: &str, integrator: &str, total: f64, dt: f64, every: u64)
     };
     let whole = run::run_file(&path, &opts).unwrap();
     assert!(!whole.checkpoints.is_empty());
+    let mut checkpoint = whole.checkpoints[0].clone();
+    if forget {
+        let mut c = run::Checkpoint::load(&checkpoint).unwrap();
+        assert!(!c.memory.is_empty(), "{integrator} saved no memory");
+        c.memory.clear();
+        checkpoint = dir.join("forgotten.ron");
+        c.save(&checkpoint).unwrap();
+    }
     let resumed = run::resume(
-        &whole.checkpoints[0],
+        &checkpoint,
         &RunOptions {
             out: dir.join("resumed"),
             ..Default::default()
         },
     )
-    .unwrap();
+    .unwrap_or_else(|e| panic!("{file} with {integrator}: {e}"));
     assert_eq!(resumed.steps, whole.steps);
     assert_eq!(resumed.time.to_bits(), whole.time.to_bits());
     let bits = |s: &[f64]| s.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(
-        bits(&resumed.state),
-        bits(&whole.state),
+    (bits(&whole.state), bits(&resumed.state))
+}
+
+fn resume_matches(file: &str, integrator: &str, total: f64, dt: f64, every: u64) {
+    let (whole, resumed) = resume_pair(file, integrator, total, dt, every, false);
+    assert!(
+        whole == resumed,
         "{file} with {integrator}: resumed state differs"
     );
 }
 
+/// Every integrator of `integrate::NAMES` resumes bit-identically: on the
+/// bridge (damped energy forces, so velocity Verlet's cached acceleration
+/// at the predicted velocity matters), with collisions on the bouncing box
+/// (rollback), and with a motor.
 #[test]
-fn checkpoint_resume_is_bit_identical() {
-    resume_matches("bridge.ron", "rk4", 0.2, 1e-3, 80);
-    resume_matches("bridge.ron", "dop853", 0.2, 1e-2, 7);
+fn checkpoint_resume_is_bit_identical_for_every_integrator() {
+    for &name in phasespace::integrate::NAMES {
+        let (dt, every) = if name.starts_with("dop") {
+            (1e-2, 7)
+        } else {
+            (1e-3, 80)
+        };
+        resume_matches("bridge.ron", name, 0.2, dt, every);
+    }
+    for name in ["rk4", "verlet", "dopri5", "backward-euler"] {
+        resume_matches("bouncing_box.ron", name, 0.5, 1e-3, 150);
+    }
     resume_matches("rope_motor.ron", "symplectic-euler", 0.2, 1e-3, 50);
-    resume_matches("bouncing_box.ron", "rk4", 0.5, 1e-3, 150);
+    resume_matches("rope_motor.ron", "implicit-midpoint", 0.2, 1e-3, 50);
+}
+
+/// The memory is what makes the difference: resumed without it, velocity
+/// Verlet on a damped scene (whose cached acceleration was taken at the
+/// predicted velocity) and DOPRI5 (whose PI controller remembers the last
+/// error) leave the uninterrupted trajectory.
+#[test]
+fn resuming_without_the_integrator_memory_is_not_exact() {
+    let (whole, forgot) = resume_pair("bridge.ron", "verlet", 0.2, 1e-3, 80, true);
+    assert!(whole != forgot, "verlet: the memory made no difference");
+    let (whole, forgot) = resume_pair("bridge.ron", "dopri5", 0.2, 2e-2, 3, true);
+    assert!(whole != forgot, "dopri5: the memory made no difference");
 }

@@ -152,6 +152,17 @@ pub enum SimError {
         /// The last relative update `|δ| / |Δv|`.
         update: f64,
     },
+    /// Saved integrator memory ([`Integrator::save`](crate::integrate::Integrator::save))
+    /// that does not fit the integrator or system it is restored into.
+    #[error("{integrator}: saved memory of {found} numbers does not fit (expected {expected})")]
+    IntegratorMemory {
+        /// The integrator's name.
+        integrator: &'static str,
+        /// What it expected.
+        expected: &'static str,
+        /// How many numbers it was given.
+        found: usize,
+    },
 }
 
 /// What blow-up detection found (see [`SimError::BlowUp`]).

@@ -2,30 +2,30 @@
 //! a result bit-identical to the run that was not interrupted.
 //!
 //! Every `f64` that the continuation depends on — positions, velocities,
-//! the clock, the step, an adaptive method's next step size, the initial
-//! energy the drift is measured against — is stored as the hexadecimal bit
-//! pattern of its IEEE 754 representation ([`Exact`]), so it reads back to
-//! the same bits by construction, whatever the text formatting of floats.
-//! The scene (with any command-line overrides applied) is embedded, so a
-//! checkpoint is all `phasespace run --resume` needs.
+//! the clock, the step, the integrator's memory, the initial energy the
+//! drift is measured against — is stored as the hexadecimal bit pattern of
+//! its IEEE 754 representation ([`Exact`]), so it reads back to the same
+//! bits by construction, whatever the text formatting of floats (NaN
+//! markers included). The scene (with any command-line overrides applied)
+//! is embedded, so a checkpoint is all `phasespace run --resume` needs.
+//!
+//! The integrator's memory is what the runtime's
+//! [`Integrator::save`](phasespace_sim::integrate::Integrator::save) hands
+//! out and [`Integrator::restore`](phasespace_sim::integrate::Integrator::restore)
+//! takes back: velocity Verlet's cached acceleration (evaluated at the
+//! *predicted* velocity, which a fresh evaluation would not reproduce),
+//! the adaptive methods' next step, previous error and rejection flag,
+//! the implicit methods' warm start `Δv` and their solver's strategy
+//! memory. Stateless methods store nothing. Every method in
+//! `integrate::NAMES` resumes bit-identically (tested for each, with and
+//! without collisions, and for Verlet on a damped scene).
 //!
 //! What is *not* stored because it is re-derived exactly: the forces of the
 //! first evaluation after resuming (a first-same-as-last method evaluates
 //! the derivative at the committed state, which is the value it would have
 //! reused), controlled particles' positions (functions of time).
-//!
-//! Known limits (the runtime exposes no hook for them yet): velocity
-//! Verlet caches its acceleration evaluated at the *predicted* velocity,
-//! which a resumed run re-evaluates at the committed one, so with
-//! velocity-dependent forces (damping, drag) a Verlet resume differs in the
-//! last bits; and DOPRI5's PI controller remembers the previous step's
-//! error, which is not restored (exact while that error sits at its floor
-//! `10⁻⁴`, as it does when output intervals clip the steps). Every other
-//! method resumes bit-identically (tested for RK4, symplectic Euler, DOP853,
-//! and RK4 with collisions).
 
 use crate::scene::Scene;
-use crate::stepper::Memory;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -49,8 +49,9 @@ impl TryFrom<String> for Exact {
     }
 }
 
-/// Format of checkpoint files written by this version.
-pub const VERSION: u32 = 1;
+/// Format of checkpoint files written by this version (2: the integrator's
+/// memory as a list; 1 stored only an adaptive step size).
+pub const VERSION: u32 = 2;
 
 /// Everything needed to continue a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -70,8 +71,8 @@ pub struct Checkpoint {
     pub time: Exact,
     /// The step (s), exact.
     pub dt: Exact,
-    /// An adaptive method's next step size, exact.
-    pub step_size: Option<Exact>,
+    /// The integrator's memory ([`Integrator::save`](phasespace_sim::integrate::Integrator::save)), exact.
+    pub memory: Vec<Exact>,
     /// Energy at `t = 0` (J), exact.
     pub initial_energy: Exact,
     /// Force evaluations so far.
@@ -83,11 +84,9 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
-    /// The method's memory as stored.
-    pub fn memory(&self) -> Memory {
-        Memory {
-            step_size: self.step_size.map(|e| e.0),
-        }
+    /// The integrator's memory as numbers.
+    pub fn memory(&self) -> Vec<f64> {
+        self.memory.iter().map(|e| e.0).collect()
     }
 
     /// The state as numbers.
@@ -131,7 +130,14 @@ mod tests {
 
     #[test]
     fn exact_round_trips_every_bit() {
-        for x in [0.1, -0.0, f64::MIN_POSITIVE / 3.0, 1e308, -1.0 / 3.0] {
+        for x in [
+            0.1,
+            -0.0,
+            f64::MIN_POSITIVE / 3.0,
+            1e308,
+            -1.0 / 3.0,
+            f64::NAN,
+        ] {
             let s: String = Exact(x).into();
             assert_eq!(Exact::try_from(s).unwrap().0.to_bits(), x.to_bits());
         }

@@ -141,9 +141,9 @@ impl RunResult {
     }
 }
 
-/// The passes a system runs with a stepper, for summaries and reports:
-/// `(pass, what runs)`.
-pub fn passes(sys: &ParticleSystem, stepper: &Stepper) -> Vec<(String, String)> {
+/// The passes the system of `scene` runs with a stepper, for summaries and
+/// reports: `(pass, what runs)`.
+pub fn passes(scene: &Scene, sys: &ParticleSystem, stepper: &Stepper) -> Vec<(String, String)> {
     let groups = sys
         .forces()
         .summary()
@@ -169,7 +169,14 @@ pub fn passes(sys: &ParticleSystem, stepper: &Stepper) -> Vec<(String, String)> 
                 "off (no planes)".into()
             },
         ),
-        ("spatial grid".into(), "off (no pair interactions)".into()),
+        ("spatial grid".into(), {
+            let grids = crate::scene::pair::grids(scene);
+            match grids.len() {
+                0 => "off (no pair interactions)".into(),
+                1 => format!("on (1 grid: {})", grids[0]),
+                g => format!("on ({g} grids: {})", grids.join("; ")),
+            }
+        }),
         (
             "second derivatives".into(),
             // The implicit methods assemble the force Jacobians every step.
@@ -253,7 +260,7 @@ pub fn resume(path: &Path, opts: &RunOptions) -> Result<RunResult, RunError> {
     };
     sys.set_state(&c.state()).map_err(step_err)?;
     sys.set_time(c.time.0).map_err(step_err)?;
-    stepper.restore(&c.memory()).map_err(step_err)?;
+    stepper.restore(&sys, &c.memory()).map_err(step_err)?;
     simulate(
         c.scene.clone(),
         sys,
@@ -323,14 +330,14 @@ fn simulate(
             .map_err(|error| RunError::Step { step, error })?;
         wall += started.elapsed().as_secs_f64();
         step += 1;
-        if step % every == 0 || step == end {
+        if step.is_multiple_of(every) || step == end {
             samples.push(sample(&sys));
             if let Some(b) = &bar {
                 b.set_position(step);
             }
         }
         if let Some(n) = opts.checkpoint_every.filter(|&n| n > 0) {
-            if step % n == 0 && step < total {
+            if step.is_multiple_of(n) && step < total {
                 let path = opts.out.join(format!("checkpoint-{step:08}.ron"));
                 write_checkpoint(
                     &scene,
@@ -356,7 +363,7 @@ fn simulate(
         .map_err(|error| RunError::Step { step, error })?;
     let controlled = (0..sys.len()).map(|i| sys.is_controlled(i)).collect();
     Ok(RunResult {
-        passes: passes(&sys, &stepper),
+        passes: passes(&scene, &sys, &stepper),
         scene,
         steps: step,
         total_steps: total,
@@ -394,7 +401,7 @@ fn write_checkpoint(
         time_s: sys.time(),
         time: Exact(sys.time()),
         dt: Exact(scene.integrator.dt),
-        step_size: stepper.memory().step_size.map(Exact),
+        memory: stepper.save(sys).into_iter().map(Exact).collect(),
         initial_energy: Exact(e0),
         evaluations: evaluations0 + sys.evaluations(),
         wall_seconds: wall,

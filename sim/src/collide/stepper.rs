@@ -674,6 +674,16 @@ impl<I: Integrator> Integrator for Colliding<I> {
         }
         result
     }
+
+    /// The inner integrator's memory: the collision pass itself carries
+    /// nothing from one step to the next.
+    fn save(&self, sys: &ParticleSystem) -> Vec<f64> {
+        self.inner.save(sys)
+    }
+
+    fn restore(&mut self, sys: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        self.inner.restore(sys, saved)
+    }
 }
 
 /// Forget the sliding directions of the step.

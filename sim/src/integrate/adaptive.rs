@@ -56,6 +56,13 @@
 //! coefficients). Observers of [`AdaptiveRk::solve`] sample it at any time
 //! inside the step without new evaluations.
 //!
+//! # Memory between steps
+//!
+//! The controller remembers the next trial step `h`, the previous error
+//! `err_prev` and whether the last attempt was rejected; all three shape
+//! the next step. [`Integrator::save`] / [`Integrator::restore`] carry
+//! them across a checkpoint, so a resumed run takes the same steps.
+//!
 //! # FSAL and the system's revision
 //!
 //! Both pairs are "first same as last": the derivative at the end of an
@@ -1030,6 +1037,44 @@ impl<P: EmbeddedPair> Integrator for AdaptiveRk<P> {
             None => while !self.advance(sys, t_end, |_, _| false)? {},
         }
         self.commit(sys)
+    }
+
+    /// The controller's memory: `[h, err_prev, rejected_last]` — the next
+    /// trial step (NaN before the first step), the previous accepted
+    /// error of the PI controller, and whether the last attempt was
+    /// rejected (1) or not (0). The FSAL derivative is not saved: it is
+    /// re-evaluated at the committed state, to the same bits.
+    fn save(&self, _sys: &ParticleSystem) -> Vec<f64> {
+        vec![
+            self.h.unwrap_or(f64::NAN),
+            self.err_prev,
+            f64::from(u8::from(self.rejected_last)),
+        ]
+    }
+
+    fn restore(&mut self, _sys: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        let bad = || SimError::IntegratorMemory {
+            integrator: P::NAME,
+            expected: "3 numbers (next step, previous error, last rejected) or none",
+            found: saved.len(),
+        };
+        if saved.is_empty() {
+            (self.h, self.err_prev, self.rejected_last) = (None, 1e-4, false);
+            return Ok(());
+        }
+        let &[h, err_prev, rejected] = saved else {
+            return Err(bad());
+        };
+        let h_ok = h.is_nan() || (h.is_finite() && h > 0.0);
+        let err_ok = err_prev.is_finite() && err_prev > 0.0;
+        let flag_ok = rejected == 0.0 || rejected == 1.0;
+        if !(h_ok && err_ok && flag_ok) {
+            return Err(bad());
+        }
+        self.h = (!h.is_nan()).then_some(h);
+        self.err_prev = err_prev;
+        self.rejected_last = rejected == 1.0;
+        Ok(())
     }
 }
 

@@ -291,6 +291,47 @@ impl ThetaMethod {
         }
     }
 
+    /// The memory between steps: `[observed, direct_failed, Δv…]` — the
+    /// solver strategy's mean Krylov iterations (NaN for none) and whether
+    /// a direct solve broke down, then the warm start `Δv` (3 numbers per
+    /// particle, absent without warm start).
+    pub(crate) fn save(&self, sys: &ParticleSystem) -> Vec<f64> {
+        let (observed, failed) = self.solver.strategy_memory();
+        let mut out = vec![observed.unwrap_or(f64::NAN), f64::from(u8::from(failed))];
+        if self.settings.warm_start && self.dv.len() == sys.len() {
+            out.extend(self.dv.iter().flat_map(|d| [d.x, d.y, d.z]));
+        }
+        out
+    }
+
+    /// Put back what [`save`](Self::save) returned.
+    pub(crate) fn restore(&mut self, sys: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        if saved.is_empty() {
+            self.solver.adopt_strategy_memory((None, false));
+            self.dv.clear();
+            return Ok(());
+        }
+        let n = sys.len();
+        let fits = saved.len() == 2 || saved.len() == 2 + 3 * n;
+        if !fits || !(saved[1] == 0.0 || saved[1] == 1.0) {
+            return Err(SimError::IntegratorMemory {
+                integrator: self.name,
+                expected: "none, or 2 numbers (solver strategy) and 3 per particle (warm start)",
+                found: saved.len(),
+            });
+        }
+        let observed = (!saved[0].is_nan()).then_some(saved[0]);
+        self.solver
+            .adopt_strategy_memory((observed, saved[1] == 1.0));
+        self.dv.clear();
+        self.dv.extend(
+            saved[2..]
+                .chunks_exact(3)
+                .map(|d| Vec3::new(d[0], d[1], d[2])),
+        );
+        Ok(())
+    }
+
     /// One step; on error the system keeps its state and the warm start
     /// is dropped.
     pub(crate) fn step(&mut self, sys: &mut ParticleSystem, h: f64) -> Result<(), SimError> {
@@ -481,5 +522,14 @@ impl Integrator for BackwardEuler {
 
     fn step(&mut self, sys: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
         self.method.step(sys, dt)
+    }
+
+    /// The warm start `Δv` and the solver strategy's memory.
+    fn save(&self, sys: &ParticleSystem) -> Vec<f64> {
+        self.method.save(sys)
+    }
+
+    fn restore(&mut self, sys: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        self.method.restore(sys, saved)
     }
 }

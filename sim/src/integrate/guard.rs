@@ -133,7 +133,7 @@ impl<I: Integrator> Guarded<I> {
             .0
     }
 
-    fn restore(&self, sys: &mut ParticleSystem, t0: f64) -> Result<(), SimError> {
+    fn roll_back(&self, sys: &mut ParticleSystem, t0: f64) -> Result<(), SimError> {
         sys.set_time(t0)?;
         sys.set_state(&self.snapshot)
     }
@@ -200,7 +200,7 @@ impl<I: Integrator> Integrator for Guarded<I> {
             let energy = sys.energy().total();
             if energy.is_nan() || energy > reference + bound {
                 let particle = Self::worst(&self.growth);
-                self.restore(sys, t0)?;
+                self.roll_back(sys, t0)?;
                 return Err(SimError::BlowUp {
                     integrator: self.inner.name(),
                     time: t0,
@@ -213,6 +213,25 @@ impl<I: Integrator> Integrator for Guarded<I> {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// `[E_ref, inner memory…]`: the energy reference (NaN while unset),
+    /// then the wrapped integrator's memory.
+    fn save(&self, sys: &ParticleSystem) -> Vec<f64> {
+        let mut out = vec![self.reference.unwrap_or(f64::NAN)];
+        out.extend(self.inner.save(sys));
+        out
+    }
+
+    fn restore(&mut self, sys: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        let Some((&reference, inner)) = saved.split_first() else {
+            self.inner.restore(sys, &[])?;
+            self.reference = None;
+            return Ok(());
+        };
+        self.inner.restore(sys, inner)?;
+        self.reference = (!reference.is_nan()).then_some(reference);
         Ok(())
     }
 }

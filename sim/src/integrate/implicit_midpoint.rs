@@ -101,4 +101,13 @@ impl Integrator for ImplicitMidpoint {
     fn step(&mut self, sys: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
         self.method.step(sys, dt)
     }
+
+    /// The warm start `Δv` and the solver strategy's memory.
+    fn save(&self, sys: &ParticleSystem) -> Vec<f64> {
+        self.method.save(sys)
+    }
+
+    fn restore(&mut self, sys: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        self.method.restore(sys, saved)
+    }
 }

@@ -74,6 +74,39 @@ pub trait Integrator: Send {
         }
         Ok(())
     }
+
+    /// The memory the method carries from one step to the next beyond the
+    /// system's state — a cached evaluation (velocity Verlet's
+    /// acceleration), a controller's history (the adaptive methods' next
+    /// step size and previous error), a warm start (the implicit methods'
+    /// last `Δv`) — as numbers, valid for `system` in its committed state.
+    ///
+    /// With the state, the clock and this, a run can stop and later go on
+    /// bit-identically (checkpoints): [`restore`](Self::restore) on a fresh
+    /// integrator of the same kind puts it back. Stateless methods (Euler,
+    /// midpoint, RK4, symplectic Euler) carry nothing: the default is empty.
+    fn save(&self, system: &ParticleSystem) -> Vec<f64> {
+        let _ = system;
+        Vec::new()
+    }
+
+    /// Put back what [`save`](Self::save) returned, for `system` in the
+    /// state it had when saved (set it first); an empty `saved` starts the
+    /// method afresh, as if it had never stepped. Errors:
+    /// [`SimError::IntegratorMemory`] when `saved` does not fit this method
+    /// or the system's size; the integrator is then unchanged.
+    fn restore(&mut self, system: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        let _ = system;
+        if saved.is_empty() {
+            Ok(())
+        } else {
+            Err(SimError::IntegratorMemory {
+                integrator: self.name(),
+                expected: "nothing (the method carries no memory)",
+                found: saved.len(),
+            })
+        }
+    }
 }
 
 /// A boxed integrator (what [`by_name`] returns) is an integrator, so
@@ -90,6 +123,14 @@ impl<J: Integrator + ?Sized> Integrator for Box<J> {
 
     fn step(&mut self, system: &mut ParticleSystem, dt: f64) -> Result<(), SimError> {
         (**self).step(system, dt)
+    }
+
+    fn save(&self, system: &ParticleSystem) -> Vec<f64> {
+        (**self).save(system)
+    }
+
+    fn restore(&mut self, system: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        (**self).restore(system, saved)
     }
 }
 

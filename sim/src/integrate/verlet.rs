@@ -16,6 +16,13 @@
 //! while nothing changes the system between steps (checked through
 //! [`ParticleSystem::revision`]); otherwise the step starts with a fresh
 //! evaluation. Stable on an oscillation for `hω < 2`.
+//!
+//! **Memory.** The cached `a_{n+1}` is the method's only state between
+//! steps; with velocity-dependent forces it is the acceleration at the
+//! *predicted* velocity `ṽ`, which a fresh evaluation at the committed
+//! `v_{n+1}` would not reproduce. [`Integrator::save`] hands it out (3 numbers
+//! per particle, empty when it is not current) and [`Integrator::restore`]
+//! installs it for the restored system, so a resumed run is bit-identical.
 
 use super::{check_dt, Integrator};
 use crate::{ParticleSystem, SimError, Vec3};
@@ -76,6 +83,34 @@ impl Integrator for VelocityVerlet {
             }
         }
         sys.commit_stage(t + h, self.name())?;
+        self.valid_at = Some(sys.revision());
+        Ok(())
+    }
+
+    /// The cached acceleration `[a₁ₓ, a₁ᵧ, a₁_z, a₂ₓ, …]` when it is the
+    /// one the next step would reuse on `sys`; empty otherwise.
+    fn save(&self, sys: &ParticleSystem) -> Vec<f64> {
+        if self.valid_at != Some(sys.revision()) || self.accel.len() != sys.len() {
+            return Vec::new();
+        }
+        self.accel.iter().flat_map(|a| [a.x, a.y, a.z]).collect()
+    }
+
+    fn restore(&mut self, sys: &ParticleSystem, saved: &[f64]) -> Result<(), SimError> {
+        if saved.is_empty() {
+            self.valid_at = None;
+            return Ok(());
+        }
+        if saved.len() != 3 * sys.len() {
+            return Err(SimError::IntegratorMemory {
+                integrator: self.name(),
+                expected: "3 numbers per particle (the cached acceleration) or none",
+                found: saved.len(),
+            });
+        }
+        self.accel.clear();
+        self.accel
+            .extend(saved.chunks_exact(3).map(|a| Vec3::new(a[0], a[1], a[2])));
         self.valid_at = Some(sys.revision());
         Ok(())
     }

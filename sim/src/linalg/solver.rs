@@ -173,6 +173,10 @@ pub struct Solver {
     /// A direct solve of the current pattern broke down: [`Strategy::Auto`]
     /// stops trying it until the pattern changes.
     direct_failed: bool,
+    /// Checkpoint hook (issue 7): strategy memory to adopt when the first
+    /// pattern is analysed, and whether one has been.
+    adopted: Option<(Option<f64>, bool)>,
+    analysed: bool,
     r: Vec<Vec3>,
     q: Vec<Vec3>,
 }
@@ -198,6 +202,26 @@ impl Solver {
             break_even: self.work.break_even,
             ..SolverWork::default()
         };
+    }
+
+    // Checkpoint hook (issue 7, exact resume of the implicit methods):
+    // what `Strategy::Auto` has learnt about the current pattern.
+
+    /// The strategy's memory of the current pattern: the running mean of
+    /// Krylov iterations it observed, and whether a direct solve broke down.
+    pub(crate) fn strategy_memory(&self) -> (Option<f64>, bool) {
+        (self.observed, self.direct_failed)
+    }
+
+    /// Take `memory` (from [`strategy_memory`](Self::strategy_memory)) as
+    /// what is known of the pattern: now if one has been analysed, else
+    /// when the first one is (a resumed run analyses its pattern afresh).
+    pub(crate) fn adopt_strategy_memory(&mut self, memory: (Option<f64>, bool)) {
+        if self.analysed {
+            (self.observed, self.direct_failed) = memory;
+        } else {
+            self.adopted = Some(memory);
+        }
     }
 
     /// Solve `A Δv = b` under `filter`, with the prescribed part `z` (its
@@ -269,8 +293,8 @@ impl Solver {
             let iteration = 18.0 * a.stored_blocks() as f64 + 30.0 * a.block_rows() as f64;
             self.work.break_even =
                 (cost.factor_flops() + 2.0 * cost.solve_flops()) / iteration.max(1.0);
-            self.observed = None;
-            self.direct_failed = false;
+            (self.observed, self.direct_failed) = self.adopted.take().unwrap_or((None, false));
+            self.analysed = true;
         }
         match strategy {
             Strategy::Direct => true,
