@@ -3,10 +3,11 @@
 //! specification (shared/scenes §2) on an independently stepped solution;
 //! the measured orders are the methods' orders; the stiff chain's
 //! theoretical limit for symplectic Euler is `2/ω_max` (undamped limit
-//! reduced by damping), and a tiny report is written with every file.
+//! reduced by damping), the extreme-scene table agrees with the stability
+//! theory, and a tiny report is written with every file.
 
 use phasespace::prelude::{Integrator, Rk4};
-use phasespace::report::{self, problems, stability, study};
+use phasespace::report::{self, extreme, problems, stability, study};
 use phasespace::sim::scenes::oscillator::Oscillator;
 
 /// The closed form, written out again from the specification.
@@ -115,6 +116,8 @@ fn a_tiny_report_writes_every_file() {
         "Error against run time",
         "Measured order",
         "Stability",
+        "Extreme scenes",
+        "Survivors per scene",
         "leaves out",
     ] {
         assert!(text.contains(part), "report lacks {part}");
@@ -124,6 +127,7 @@ fn a_tiny_report_writes_every_file() {
         "orders.csv",
         "stability.csv",
         "leaves-out.csv",
+        "extreme.csv",
         "work-precision-oscillator-time.svg",
         "work-precision-oscillator-evaluations.svg",
         "stability-rk4.svg",
@@ -148,4 +152,40 @@ fn a_tiny_report_writes_every_file() {
         1,
     );
     assert_eq!(err, direct.error);
+}
+
+/// The survival table against the theory of its scenes: on the undamped
+/// stiff chain at `h ω_max = 0.6`, inside every explicit interval on the
+/// imaginary axis, symplectic Euler, Verlet and RK4 survive, while explicit
+/// Euler (`|1 + iy|² = 1 + y²`) and midpoint (`1 + y⁴/4`) grow without
+/// bound; at the large step (`h ω_max ≈ 600`) every explicit fixed-step
+/// method blows up and L-stable backward Euler survives, losing energy.
+#[test]
+fn the_extreme_table_agrees_with_the_stability_theory() {
+    let cases = extreme::cases(1.0).unwrap();
+    let find = |name: &str| cases.iter().find(|c| c.name == name).unwrap();
+    let chain = find("stiff chain");
+    assert!((chain.h_omega - 0.6).abs() < 1e-9, "{}", chain.h_omega);
+    for name in ["symplectic-euler", "verlet", "rk4"] {
+        let cell = extreme::run(chain, name).unwrap();
+        assert!(cell.survived(), "{name}: {:?}", cell.outcome);
+    }
+    for name in ["euler", "midpoint"] {
+        let cell = extreme::run(chain, name).unwrap();
+        let extreme::Outcome::Failed { what, .. } = &cell.outcome else {
+            panic!("{name} survived the undamped chain");
+        };
+        assert_eq!(what, "energy growth", "{name}");
+    }
+    let large = find("large dt");
+    assert!(large.h_omega > 500.0, "{}", large.h_omega);
+    for name in ["euler", "midpoint", "rk4", "symplectic-euler", "verlet"] {
+        let cell = extreme::run(large, name).unwrap();
+        assert!(!cell.survived(), "{name} survived h ω = {}", large.h_omega);
+    }
+    let be = extreme::run(large, "backward-euler").unwrap();
+    let extreme::Outcome::Survived { energy_change } = be.outcome else {
+        panic!("backward Euler: {:?}", be.outcome);
+    };
+    assert!(energy_change < 0.0, "{energy_change}");
 }

@@ -9,6 +9,11 @@
 //!   everything (`y = −10⁶` m) and the [`Colliding`] stepper, so the
 //!   contact test runs in every evaluation and the impact scan every step,
 //!   finding nothing;
+//! * **spatial grid** (scene without `Pair` elements): a pair force on
+//!   every particle with zero stiffness ([`SoftRepulsion`]) reaching the
+//!   smallest initial distance between two particles, so the grid is
+//!   rebuilt and scanned in every evaluation at the scene's own scale
+//!   while the motion stays exactly the same (every pair force is zero);
 //! * **second derivatives** (explicit integrator): the force Jacobians
 //!   `∂f/∂x`, `∂f/∂v` (generated second derivatives for energy forces)
 //!   assembled every step, as an implicit integrator needs them.
@@ -20,6 +25,7 @@ use crate::stepper::Stepper;
 use phasespace_sim::collide::{Colliding, PlaneCollider, Policy};
 use phasespace_sim::force::{JacobianSink, Stiffness};
 use phasespace_sim::integrate::Integrator;
+use phasespace_sim::spatial::{PairForce, SoftRepulsion};
 use phasespace_sim::{Matrix3, ParticleSystem, Vec3};
 use std::time::Instant;
 
@@ -34,6 +40,9 @@ pub struct Row {
     pub base_us: f64,
     /// With a collision pass added (`None` when the scene has planes).
     pub with_collisions_us: Option<f64>,
+    /// With an idle spatial grid added (`None` when the scene has pair
+    /// interactions).
+    pub with_grid_us: Option<f64>,
     /// With the Jacobians assembled every step.
     pub with_jacobians_us: f64,
 }
@@ -76,13 +85,33 @@ fn time_steps(
     walls[walls.len() / 2]
 }
 
+/// The smallest distance between two particles (m; 1 with fewer than two
+/// or when all coincide), `O(n²)`: example scenes are small.
+fn smallest_distance(sys: &ParticleSystem) -> f64 {
+    let x = sys.positions();
+    let mut best = f64::INFINITY;
+    for (i, a) in x.iter().enumerate() {
+        for b in &x[i + 1..] {
+            let d = (a - b).norm();
+            if d > 0.0 {
+                best = best.min(d);
+            }
+        }
+    }
+    if best.is_finite() {
+        best
+    } else {
+        1.0
+    }
+}
+
 /// Measure one loaded scene.
 pub fn measure(loaded: &LoadedScene, steps: usize, repeats: usize) -> Row {
     let settings = loaded.scene.integrator.clone();
     let sys = &loaded.system;
     let dt = settings.dt;
     let stepper = Stepper::new(&settings, sys).expect("the scene loaded");
-    let passes = crate::run::passes(sys, &stepper);
+    let passes = crate::run::passes(&loaded.scene, sys, &stepper);
     let plain = |s: &ParticleSystem| -> Box<dyn Integrator> {
         Box::new(Stepper::new(&settings, s).expect("the scene loaded"))
     };
@@ -99,12 +128,24 @@ pub fn measure(loaded: &LoadedScene, steps: usize, repeats: usize) -> Row {
         };
         time_steps(&far, &colliding, dt, steps, repeats, false)
     });
+    let uses_grid = loaded
+        .scene
+        .elements
+        .iter()
+        .any(|e| matches!(e, crate::scene::Element::Pair { .. }));
+    let with_grid_us = (!uses_grid).then(|| {
+        let mut idle = sys.clone();
+        let law = SoftRepulsion::new(0.0, smallest_distance(sys)).expect("valid law");
+        idle.add_force(PairForce::new(law)).expect("valid force");
+        time_steps(&idle, &plain, dt, steps, repeats, false)
+    });
     let with_jacobians_us = time_steps(sys, &plain, dt, steps, repeats, true);
     Row {
         scene: loaded.scene.name.clone(),
         passes,
         base_us,
         with_collisions_us,
+        with_grid_us,
         with_jacobians_us,
     }
 }

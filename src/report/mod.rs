@@ -5,14 +5,16 @@
 //!   evaluations, log–log, one line per integrator) on problems with
 //!   independent references ([`problems`]), the measured order of every
 //!   integrator on every problem ([`study::measured_order`]), the stability
-//!   map of the stiff chain with its theoretical limit ([`stability`]), and
-//!   what each example scene leaves out ([`leaves_out`]).
+//!   map of the stiff chain with its theoretical limit ([`stability`]), the
+//!   survival table of the extreme scenes ([`extreme`]), and what each
+//!   example scene leaves out ([`leaves_out`]).
 //! * [`user`] — the same study on a user's scene file, whose reference is
 //!   computed ([`user::reference`]), ending with a recommendation.
 //!
 //! Everything goes into one folder: `report.md`, one SVG per plot and a CSV
 //! of every measured point.
 
+pub mod extreme;
 pub mod leaves_out;
 pub mod problems;
 pub mod stability;
@@ -45,6 +47,9 @@ pub struct Config {
     pub chain: usize,
     /// Steps and repeats of the "leaves out" timing.
     pub cost_steps: (usize, usize),
+    /// Fraction of each extreme scene's duration simulated (1 in the
+    /// reports; tests take less).
+    pub extreme_time: f64,
 }
 
 fn logspace(a: f64, b: f64, per_decade: usize) -> Vec<f64> {
@@ -67,6 +72,7 @@ impl Config {
             dts: logspace(1e-6, 1e-2, 2),
             chain: 20,
             cost_steps: (300, 3),
+            extreme_time: 1.0,
         }
     }
 
@@ -82,6 +88,7 @@ impl Config {
             dts: logspace(1e-6, 1e-2, 4),
             chain: 20,
             cost_steps: (2000, 5),
+            extreme_time: 1.0,
         }
     }
 
@@ -97,6 +104,7 @@ impl Config {
             dts: vec![1e-5, 1e-3],
             chain: 5,
             cost_steps: (10, 1),
+            extreme_time: 0.02,
         }
     }
 }
@@ -258,6 +266,100 @@ fn write(dir: &Path, name: &str, text: &str) -> Result<PathBuf, String> {
     Ok(p)
 }
 
+/// The survival table of the extreme scenes ([`extreme`]) into `md`, and
+/// `extreme.csv`.
+fn extreme_table(
+    dir: &Path,
+    md: &mut String,
+    cases: &[extreme::Case],
+    bar: &Option<indicatif::ProgressBar>,
+) -> Result<(), String> {
+    let names: Vec<&'static str> = crate::integrator_names().collect();
+    let _ = writeln!(
+        md,
+        "\n### Extreme scenes\n\nThe extreme scenes of issue 6 (`sim::scenes::stiff`), each at one step, every integrator wrapped in the blow-up guard (`integrate::Guarded`). \
+         None of them has an energy source, so a method **survives** when every step is accepted: the state stays finite and the total energy never exceeds `E₀ + 10·max(|E₀|, T₀, V_e₀)` \
+         (room for a stable symplectic method's bounded oscillation; an instability grows geometrically past it). \
+         ✓: survived (final energy change over that scale, wall time); ✗: the typed error and the simulated time it struck. \
+         `h ω_max` is the step times the scene's highest frequency at its start (explicit limits: 2 for symplectic Euler and Verlet, 2.83 for RK4, none undamped for Euler and midpoint); adaptive methods take the step as their output interval.\n"
+    );
+    let _ = write!(md, "| scene | step (h ω_max) | duration |");
+    for n in &names {
+        let _ = write!(md, " {n} |");
+    }
+    let _ = writeln!(md, "\n|---|---|---|{}", "---|".repeat(names.len()));
+    let mut csv = String::from(
+        "scene,integrator,dt,h_omega_max,duration,survived,outcome,time,energy_change,wall_s,evaluations,error\n",
+    );
+    let mut survivors = Vec::new();
+    for case in cases {
+        let _ = write!(
+            md,
+            "| {} ({}) | {:.3e} s ({:.3}) | {} s |",
+            case.name, case.what, case.dt, case.h_omega, case.duration
+        );
+        let mut alive = Vec::new();
+        for name in &names {
+            let cell = extreme::run(case, name);
+            if let Some(b) = bar {
+                b.inc(1);
+            }
+            let Some(cell) = cell else {
+                let _ = write!(md, " — |");
+                continue;
+            };
+            let (text, outcome, time, change, error) = match &cell.outcome {
+                extreme::Outcome::Survived { energy_change } => (
+                    format!("✓ {energy_change:+.1e}, {:.2} s", cell.wall),
+                    "survived".to_string(),
+                    String::new(),
+                    energy_change.to_string(),
+                    String::new(),
+                ),
+                extreme::Outcome::Failed { time, what, error } => (
+                    format!("✗ {what} at t = {time:.3e} s"),
+                    what.clone(),
+                    time.to_string(),
+                    String::new(),
+                    error.replace(',', ";"),
+                ),
+            };
+            if cell.survived() {
+                alive.push(*name);
+            }
+            let _ = write!(md, " {text} |");
+            let _ = writeln!(
+                csv,
+                "{},{name},{},{},{},{},{outcome},{time},{change},{},{},{error}",
+                case.name,
+                case.dt,
+                case.h_omega,
+                case.duration,
+                cell.survived(),
+                cell.wall,
+                cell.evaluations
+            );
+        }
+        let _ = writeln!(md);
+        survivors.push((case.name, alive));
+    }
+    let _ = writeln!(md, "\nSurvivors per scene:\n");
+    for (scene, alive) in survivors {
+        let _ = writeln!(
+            md,
+            "- {scene}: {}",
+            if alive.is_empty() {
+                "none".to_string()
+            } else {
+                alive.join(", ")
+            }
+        );
+    }
+    let _ = writeln!(md);
+    write(dir, "extreme.csv", &csv)?;
+    Ok(())
+}
+
 /// The built-in report into `dir`; returns the path of `report.md`.
 pub fn general(
     dir: &Path,
@@ -292,8 +394,11 @@ pub fn general(
             (problems::cloth(n, t, fine), cloth_settings),
         ]
     };
+    let extreme_cases =
+        extreme::cases(config.extreme_time).map_err(|e| format!("extreme scenes: {e}"))?;
     let total: u64 = problems.iter().map(|(_, s)| s.len() as u64).sum::<u64>()
-        + (config.ks.len() * config.dts.len() * fixed_methods().len()) as u64;
+        + (config.ks.len() * config.dts.len() * fixed_methods().len()) as u64
+        + (extreme_cases.len() * crate::integrator_names().count()) as u64;
     let bar = progress(show_progress, total);
     let mut all_points = Vec::new();
     let mut order_rows = Vec::new();
@@ -398,24 +503,23 @@ pub fn general(
         let _ = writeln!(md, "![]({file})");
     }
     write(dir, "stability.csv", &stab_csv)?;
-    let _ = writeln!(
-        md,
-        "\n### Extreme scenes\n\nNot in this build: the extreme scenes of the implicit-integrator issue (`sim::scenes::stiff`) have not landed yet, so there is no survival table.\n"
-    );
+    extreme_table(dir, &mut md, &extreme_cases, &bar)?;
 
     // 3. What a scene leaves out.
     let _ = writeln!(md, "## What a scene leaves out\n");
     let _ = writeln!(
         md,
-        "Each example scene runs only the passes it needs. Cost of a step (µs, median of {} runs of {} steps) as loaded, with a collision pass it does not need (a plane far away and the collision stepper), and with the force Jacobians (second derivatives) assembled every step as an implicit integrator would. \
-         The spatial grid is not in this build (no pair interactions yet).\n",
+        "Each example scene runs only the passes it needs. Cost of a step (µs, median of {} runs of {} steps) as loaded, with a collision pass it does not need (a plane far away and the collision stepper), \
+         with a spatial grid it does not need (a zero-stiffness pair force on every particle reaching the smallest initial particle distance: the grid is rebuilt and scanned every evaluation, the motion is unchanged), \
+         and with the force Jacobians (second derivatives) assembled every step as an implicit integrator would. (needed): the scene uses that pass.\n",
         config.cost_steps.1, config.cost_steps.0
     );
     let _ = writeln!(
         md,
-        "| scene | force groups | collisions | second derivatives | µs/step as loaded | + collision pass | + Jacobians |\n|---|---|---|---|---|---|---|"
+        "| scene | force groups | collisions | spatial grid | second derivatives | µs/step as loaded | + collision pass | + spatial grid | + Jacobians |\n|---|---|---|---|---|---|---|---|---|"
     );
-    let mut cost_csv = String::from("scene,us_per_step,us_with_collisions,us_with_jacobians\n");
+    let mut cost_csv =
+        String::from("scene,us_per_step,us_with_collisions,us_with_grid,us_with_jacobians\n");
     let mut files: Vec<PathBuf> = std::fs::read_dir(scenes_dir)
         .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
         .unwrap_or_default();
@@ -433,22 +537,25 @@ pub fn general(
         let ratio = |v: f64| format!("{v:.1} (×{:.2})", v / row.base_us);
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {:.1} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {:.1} | {} | {} | {} |",
             row.scene,
             get("force groups"),
             get("collisions"),
+            get("spatial grid"),
             get("second derivatives"),
             row.base_us,
             row.with_collisions_us.map_or("(needed)".into(), ratio),
+            row.with_grid_us.map_or("(needed)".into(), ratio),
             ratio(row.with_jacobians_us)
         );
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         let _ = writeln!(
             cost_csv,
-            "{},{},{},{}",
+            "{},{},{},{},{}",
             row.scene,
             row.base_us,
-            row.with_collisions_us
-                .map_or(String::new(), |v| v.to_string()),
+            opt(row.with_collisions_us),
+            opt(row.with_grid_us),
             row.with_jacobians_us
         );
     }

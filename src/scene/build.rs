@@ -12,10 +12,12 @@
 //! | `Spring` | [`DampedSpring`] (eq. 1) |
 //! | `Constraint` | [`EnergyForce`](phasespace_sim::EnergyForce) of a standard constraint (eq. 2) |
 //! | `Plane` | [`PlaneCollider`] |
+//! | `Pair` | [`PairForce`](phasespace_sim::spatial::PairForce) of its laws on one grid ([`pair`](super::pair)) |
 //! | `Gravity`, `Drag` | [`Gravity`], [`Drag`] |
 //!
 //! Nothing else is added: a scene without planes has no collider set, a
-//! scene without springs no spring group. Every check of the runtime (mass,
+//! scene without springs no spring group, a scene without `Pair` builds no
+//! spatial grid. Every check of the runtime (mass,
 //! finiteness, index ranges, plane normals, restitution, friction) applies;
 //! its error is placed on the field that holds the offending value.
 
@@ -48,7 +50,11 @@ pub struct BuildError {
 }
 
 impl BuildError {
-    fn new(path: Vec<PathStep>, message: impl Into<String>, expected: impl Into<String>) -> Self {
+    pub(super) fn new(
+        path: Vec<PathStep>,
+        message: impl Into<String>,
+        expected: impl Into<String>,
+    ) -> Self {
         Self {
             path,
             message: message.into(),
@@ -83,7 +89,7 @@ impl std::fmt::Display for BuildError {
     }
 }
 
-fn field(name: &str) -> PathStep {
+pub(super) fn field(name: &str) -> PathStep {
     PathStep::Field(name.to_string())
 }
 
@@ -159,7 +165,12 @@ fn locate(k: usize, element: &Element, err: &SimError) -> BuildError {
     BuildError::new(path, message, expected)
 }
 
-fn check_index(k: usize, sub: &[PathStep], index: usize, count: usize) -> Result<(), BuildError> {
+pub(super) fn check_index(
+    k: usize,
+    sub: &[PathStep],
+    index: usize,
+    count: usize,
+) -> Result<(), BuildError> {
     if index < count {
         return Ok(());
     }
@@ -366,6 +377,9 @@ impl Scene {
                 let plane = PlaneCollider::new(v3(point), v3(normal), *restitution)?
                     .with_friction(friction)?;
                 sys.add_plane(plane);
+            }
+            Element::Pair { laws, on, damping } => {
+                super::pair::add(sys, k, laws, on, *damping, n)?;
             }
             Element::Gravity { g } => {
                 sys.add_force(Gravity::new(v3(g)))?;

@@ -30,10 +30,13 @@ pub mod constraints;
 mod error;
 pub mod locate;
 pub mod model;
+pub mod pair;
 
 pub use build::{BuildError, PathStep};
 pub use error::{Position, SceneError, SceneErrorKind};
-pub use model::{CollisionPolicy, Element, FrictionModel, IntegratorSettings, Scene, V3};
+pub use model::{
+    CollisionPolicy, Element, FrictionModel, IntegratorSettings, PairLawModel, Scene, V3,
+};
 
 use phasespace_sim::ParticleSystem;
 use std::path::{Path, PathBuf};

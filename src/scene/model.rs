@@ -187,6 +187,29 @@ pub enum Element {
         #[serde(default, skip_serializing_if = "is_default")]
         friction: FrictionModel,
     },
+    /// Pair interactions (reference §4.3): the laws act between every two
+    /// particles (of `on`, or of the whole scene) closer than their
+    /// cutoff, found on a spatial grid rebuilt at every evaluation
+    /// ([`PairForce`](phasespace_sim::spatial::PairForce)). Forces are
+    /// equal and opposite, so momentum is conserved.
+    ///
+    /// ```ron
+    /// Pair(laws: [SoftRepulsion(stiffness: 20.0, radius: 0.01),
+    ///             ShortRangeAttraction(strength: 4e-5, range: 0.015)], damping: 4e-3)
+    /// ```
+    Pair {
+        /// The laws, summed over one grid whose cell is the largest
+        /// cutoff: one or two.
+        laws: Vec<PairLawModel>,
+        /// The particles it acts among, each once; default (empty): all.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        on: Vec<usize>,
+        /// Damping `c` along the line of centres (N·s/m), `≥ 0`: the force
+        /// `−c (w·d) d/|d|²` on `a`, `w = v_a − v_b`, `d = x_a − x_b`.
+        /// Default 0.
+        #[serde(default, skip_serializing_if = "is_default")]
+        damping: f64,
+    },
     /// Uniform gravity `f = m g` on every particle.
     Gravity {
         /// Acceleration (m/s²), e.g. `(0, -9.81, 0)`.
@@ -196,6 +219,57 @@ pub enum Element {
     Drag {
         /// Coefficient (N·s/m), `≥ 0`.
         k: f64,
+    },
+}
+
+/// A law of an [`Element::Pair`] (see [`phasespace_sim::spatial::laws`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum PairLawModel {
+    /// Soft repulsion `U = k/2 (R − r)²` for `r < R` (elastic spheres of
+    /// diameter `R`).
+    SoftRepulsion {
+        /// Stiffness `k` (N/m), `≥ 0`.
+        stiffness: f64,
+        /// Contact distance `R` (m), `> 0`, also the cutoff.
+        radius: f64,
+    },
+    /// Lennard-Jones 12-6, shifted-force form (continuous at the cutoff).
+    LennardJones {
+        /// Well depth `ε` (J), `≥ 0`.
+        epsilon: f64,
+        /// Size `σ` (m), `> 0`.
+        sigma: f64,
+        /// Cutoff (m), `> 0` (`2.5 σ` is customary).
+        cutoff: f64,
+    },
+    /// Short-range attraction (cohesion) `U = −ε (1 − r²/r_c²)²` for
+    /// `r < r_c`.
+    ShortRangeAttraction {
+        /// Well depth `ε` (J), `≥ 0`.
+        strength: f64,
+        /// Range `r_c` (m), `> 0`, the cutoff.
+        range: f64,
+    },
+    /// A two-particle behaviour function with scalar `C` (`"distance"`) as
+    /// the damped force of eq. 2 between every pair within the cutoff.
+    Constraint {
+        /// The behaviour function's name.
+        name: String,
+        /// Its parameters by name (all of them: a pair has no initial
+        /// configuration to take a rest value from), e.g. `{"r": 0.01}`.
+        #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+        params: BTreeMap<String, f64>,
+        /// Stiffness `ks`, `≥ 0`.
+        ks: f64,
+        /// Damping `kd`, `≥ 0`.
+        kd: f64,
+        /// Interaction range (m), `> 0`.
+        cutoff: f64,
+        /// Act only while `C < 0` (with `distance`: keep pairs at least
+        /// `r` apart, never pull them together). Default false.
+        #[serde(default, skip_serializing_if = "is_default")]
+        one_sided: bool,
     },
 }
 
@@ -232,6 +306,7 @@ impl Element {
             Element::Spring { .. } => "Spring",
             Element::Constraint { .. } => "Constraint",
             Element::Plane { .. } => "Plane",
+            Element::Pair { .. } => "Pair",
             Element::Gravity { .. } => "Gravity",
             Element::Drag { .. } => "Drag",
         }
