@@ -35,6 +35,22 @@ fn strain_color(strain: f64) -> Color32 {
     Color32::from_rgb(c(0), c(1), c(2))
 }
 
+/// Add the segment `a b` of `width` px as one quad (two triangles).
+fn push_segment(mesh: &mut egui::Mesh, a: Pos2, b: Pos2, width: f32, color: Color32) {
+    let d = b - a;
+    let len = d.length();
+    if len <= 0.0 || !len.is_finite() {
+        return;
+    }
+    let n = egui::vec2(-d.y, d.x) * (0.5 * width / len);
+    let base = mesh.vertices.len() as u32;
+    for p in [a + n, a - n, b - n, b + n] {
+        mesh.colored_vertex(p, color);
+    }
+    mesh.add_triangle(base, base + 1, base + 2);
+    mesh.add_triangle(base, base + 2, base + 3);
+}
+
 impl ViewerApp {
     /// Paint the scene into `rect`.
     pub(crate) fn paint(&self, painter: &Painter, rect: Rect) {
@@ -49,13 +65,21 @@ impl ViewerApp {
             .iter()
             .map(|p| self.camera.project(rect, *p).map(|(s, _)| s))
             .collect();
-        let mut shapes = Vec::with_capacity(self.model.spring_count() + x.len());
-        let thin = self.model.spring_count() > 2000;
+        let mut shapes = Vec::new();
+        // Springs and free particles go into one mesh of plain quads: no
+        // per-shape tessellation or anti-aliasing feathering, which for
+        // cloth-32 (5 826 springs) costs more than the simulation itself.
+        let mut mesh = egui::Mesh::default();
         for &(a, b) in self.model.constraint_edges() {
             if let (Some(Some(a)), Some(Some(b))) = (screen.get(a), screen.get(b)) {
-                shapes.push(Shape::line_segment([*a, *b], Stroke::new(2.0, CONSTRAINT)));
+                push_segment(&mut mesh, *a, *b, 2.0, CONSTRAINT);
             }
         }
+        let width = if self.model.spring_count() > 2000 {
+            1.0
+        } else {
+            2.0
+        };
         for s in self.model.springs() {
             if let (Some(Some(a)), Some(Some(b))) = (screen.get(s.a), screen.get(s.b)) {
                 let l = (x[s.a] - x[s.b]).norm();
@@ -64,19 +88,20 @@ impl ViewerApp {
                 } else {
                     0.0
                 };
-                let width = if thin { 1.0 } else { 2.0 };
-                shapes.push(Shape::line_segment(
-                    [*a, *b],
-                    Stroke::new(width, strain_color(strain)),
-                ));
+                push_segment(&mut mesh, *a, *b, width, strain_color(strain));
             }
         }
-        let radius = if x.len() > 400 { 2.5 } else { 5.0 };
+        let many = x.len() > 400;
+        let radius = if many { 2.5 } else { 5.0 };
         for (i, p) in self.model.particles().iter().enumerate() {
             let Some(Some(s)) = screen.get(i) else {
                 continue;
             };
             match p.control {
+                Control::Free if many => mesh.add_colored_rect(
+                    Rect::from_center_size(*s, egui::vec2(2.0 * radius, 2.0 * radius)),
+                    PARTICLE,
+                ),
                 Control::Free => shapes.push(Shape::circle_filled(*s, radius, PARTICLE)),
                 Control::Fixed => shapes.push(Shape::rect_filled(
                     Rect::from_center_size(*s, egui::vec2(2.6 * radius, 2.6 * radius)),
@@ -89,6 +114,7 @@ impl ViewerApp {
                 }
             }
         }
+        painter.add(Shape::mesh(mesh));
         painter.extend(shapes);
         self.paint_grab(painter, rect);
         self.paint_gesture(painter, rect);

@@ -334,8 +334,12 @@ impl ViewerApp {
     fn energy_plot(&mut self, ui: &mut egui::Ui) {
         ui.label("Energy (J)");
         let h = self.runner.history();
+        // At most ~400 points a line: the plot's cost stays flat however
+        // long the history.
+        let stride = h.len().div_ceil(400).max(1);
         let series = |f: &dyn Fn(&super::runner::EnergySample) -> f64| -> PlotPoints<'static> {
             h.iter()
+                .step_by(stride)
                 .map(|s| [s.t, f(s)])
                 .collect::<Vec<[f64; 2]>>()
                 .into()

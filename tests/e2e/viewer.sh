@@ -38,6 +38,7 @@ bin="$target/release/phasespace"
 
 work="$(mktemp -d)"
 cleanup() {
+    if [ -n "${E2E_KEEP:-}" ]; then mkdir -p "$E2E_KEEP"; cp "$work"/*.png "$work"/*.log "$E2E_KEEP"/ 2>/dev/null || true; fi
     [ -n "${viewer_pid:-}" ] && kill "$viewer_pid" 2>/dev/null || true
     [ -n "${xvfb_pid:-}" ] && kill "$xvfb_pid" 2>/dev/null || true
     rm -rf "$work"
@@ -91,7 +92,10 @@ if [ -z "$window" ]; then
     exit 1
 fi
 xdotool windowmove "$window" 0 0 windowsize "$window" 1280 800 windowfocus "$window" 2>/dev/null || true
-sleep 2
+sleep 3
+# Enter the window before the first click, as a user's pointer would.
+xdotool mousemove 700 300
+sleep 0.5
 
 # Find the anchor on screen: the only dark square of the fixed-particle
 # colour (#282828) inside the scene view (right of the control panel).
@@ -111,8 +115,10 @@ echo "anchor on screen at ($ax, $ay)"
 
 # Click three particles into a row, 110 px apart, then drag springs.
 for k in 1 2 3; do
-    xdotool mousemove $((ax + 110 * k)) "$ay" click 1
-    sleep 0.3
+    xdotool mousemove $((ax + 110 * k)) "$ay"
+    sleep 0.2
+    xdotool click 1
+    sleep 0.5
 done
 drag() { # x0 y0 x1 y1: press, move in steps, release
     xdotool mousemove "$1" "$2" mousedown 1
@@ -121,7 +127,7 @@ drag() { # x0 y0 x1 y1: press, move in steps, release
         sleep 0.03
     done
     xdotool mouseup 1
-    sleep 0.3
+    sleep 0.5
 }
 for k in 0 1 2; do
     drag $((ax + 110 * k)) "$ay" $((ax + 110 * (k + 1))) "$ay"
@@ -130,6 +136,7 @@ xdotool mousemove $((ax + 330)) "$ay" keydown ctrl click 1 keyup ctrl
 sleep 0.3
 xdotool key ctrl+s
 sleep 0.5
+shot "$work/built.png"
 
 python3 - "$work/bridge.ron" <<'PY'
 import math, re, sys
