@@ -222,7 +222,8 @@ fn constants<C: Constraint<N, D>, const N: usize, const D: usize>(
     key
 }
 
-/// The items `items` of one slab into the window `f` of the accumulators
+/// The items `items` of one slab (singles first, in the plain loop, then
+/// pieces) into the window `f` of the accumulators
 /// that starts at particle `base`, with the kernel compiled for the best
 /// instruction set this CPU has.
 pub(super) fn tile<C: Constraint<N, D>, const N: usize, const D: usize>(
@@ -233,18 +234,27 @@ pub(super) fn tile<C: Constraint<N, D>, const N: usize, const D: usize>(
     base: usize,
     f: &mut [Vec3],
 ) {
+    // A slab's items are in increasing order: its pieces, then its singles.
+    let pieces = layout.pieces.len();
+    let (runs, singles) = items.split_at(items.partition_point(|&i| (i as usize) < pieces));
+    for &j in singles {
+        forces[layout.singles[j as usize - pieces] as usize].add_into(ctx, f, base);
+    }
+    if runs.is_empty() {
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { tile_avx512(forces, layout, items, ctx, base, f) };
+            return unsafe { tile_avx512(forces, layout, runs, ctx, base, f) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { tile_avx2(forces, layout, items, ctx, base, f) };
+            return unsafe { tile_avx2(forces, layout, runs, ctx, base, f) };
         }
     }
-    tile_with(forces, layout, items, ctx, base, f)
+    tile_with(forces, layout, runs, ctx, base, f)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -283,7 +293,6 @@ fn tile_with<C: Constraint<N, D>, const N: usize, const D: usize>(
     f: &mut [Vec3],
 ) {
     let mut terms = [[Vec3::zeros(); PIECE]; N];
-    let pieces = layout.pieces.len();
     for (j, &i) in items.iter().enumerate() {
         // The pieces go in the order of their particles, their first forces
         // in no order a prefetcher follows: ask for one a few pieces ahead.
@@ -293,11 +302,7 @@ fn tile_with<C: Constraint<N, D>, const N: usize, const D: usize>(
         {
             prefetch(&forces[ahead.first as usize]);
         }
-        let i = i as usize;
-        let Some(piece) = layout.pieces.get(i) else {
-            forces[layout.singles[i - pieces] as usize].add_into(ctx, f, base);
-            continue;
-        };
+        let piece = &layout.pieces[i as usize];
         let len = piece.len as usize;
         let head = &forces[piece.first as usize];
         if piece.uniform {
