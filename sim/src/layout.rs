@@ -36,6 +36,116 @@ pub(crate) fn all_finite(xs: &[f64]) -> bool {
     acc.iter().sum::<f64>() + tail == 0.0
 }
 
+/// Offsets (bytes, modulo 4096) at which successive [`PageVec`]s start;
+/// multiples of 64 so that every buffer starts on a cache line.
+const PAGE_SLOTS: [usize; 5] = [0, 832, 1664, 2496, 3328];
+
+/// Counter handing out [`PAGE_SLOTS`] round robin.
+static NEXT_SLOT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// A growable `[Vec3]` buffer whose first element sits at a chosen offset
+/// within a 4 KiB page, one of five offsets handed out in turn.
+///
+/// The system's per-particle arrays (`x, v, f` and the stage buffers) are
+/// read and written in the same pass; allocated alike they all start at
+/// the same offset within a page, and a load whose address equals that of
+/// an earlier, still pending store in its low 12 bits waits for it (4K
+/// aliasing). Buffers created one after the other get distinct offsets
+/// 832 bytes apart and start on a cache line. The storage is a
+/// `Vec<Vec3>` with up to 4 KiB of padding in front; the buffer derefs to
+/// the slice of its elements.
+#[derive(Debug)]
+pub(crate) struct PageVec {
+    buf: Vec<Vec3>,
+    /// Padding elements in front of the first element.
+    off: usize,
+    /// Target offset of the first element within a page (bytes).
+    slot: usize,
+}
+
+impl PageVec {
+    /// An empty buffer with the next page offset.
+    pub(crate) fn new() -> Self {
+        let k = NEXT_SLOT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        Self {
+            buf: Vec::new(),
+            off: 0,
+            slot: PAGE_SLOTS[k % PAGE_SLOTS.len()],
+        }
+    }
+
+    /// Copy `src` to a new allocation with room for `cap` elements, the
+    /// first at the buffer's page offset.
+    fn regrow(&mut self, src: &[Vec3], cap: usize) {
+        // 24-byte elements reach every multiple of 8 modulo 4096 within
+        // 4096 / 8 = 512 steps (gcd(24, 4096) = 8; the allocation is
+        // 8-aligned).
+        const PAD: usize = 4096 / 8;
+        let mut buf: Vec<Vec3> = Vec::with_capacity(cap + PAD);
+        let base = buf.as_ptr() as usize;
+        let off = (0..PAD)
+            .find(|k| (base + 24 * k) % 4096 == self.slot)
+            .unwrap_or(0);
+        buf.resize(off, Vec3::zeros());
+        buf.extend_from_slice(src);
+        self.buf = buf;
+        self.off = off;
+    }
+
+    /// Append `x`.
+    pub(crate) fn push(&mut self, x: Vec3) {
+        if self.buf.len() == self.buf.capacity() {
+            let cap = (2 * self.len()).max(16);
+            let old = std::mem::take(&mut self.buf);
+            self.regrow(&old[self.off..], cap);
+        }
+        self.buf.push(x);
+    }
+}
+
+impl Default for PageVec {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Clone for PageVec {
+    fn clone(&self) -> Self {
+        let mut c = Self::new();
+        c.regrow(self, self.len());
+        c
+    }
+}
+
+impl std::ops::Deref for PageVec {
+    type Target = [Vec3];
+    fn deref(&self) -> &[Vec3] {
+        &self.buf[self.off..]
+    }
+}
+
+impl std::ops::DerefMut for PageVec {
+    fn deref_mut(&mut self) -> &mut [Vec3] {
+        &mut self.buf[self.off..]
+    }
+}
+
+impl<'a> IntoIterator for &'a PageVec {
+    type Item = &'a Vec3;
+    type IntoIter = std::slice::Iter<'a, Vec3>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
+    }
+}
+
+impl<'a> IntoIterator for &'a mut PageVec {
+    type Item = &'a mut Vec3;
+    type IntoIter = std::slice::IterMut<'a, Vec3>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter_mut()
+    }
+}
+
 /// AVX-512 building blocks for passes over `[Vec3]` storage, eight vectors
 /// (24 numbers, three registers) at a time.
 ///
@@ -183,6 +293,35 @@ mod tests {
         }
         for (i, &e) in expanded.iter().enumerate() {
             assert_eq!(e, (i / 3) as f64, "lane {i}");
+        }
+    }
+
+    /// Pushes and clones keep the elements in order, every buffer starts
+    /// at its page offset through any number of reallocations, and the
+    /// offsets handed out are distinct multiples of 64. (Which offset a
+    /// buffer gets depends on other tests creating buffers concurrently,
+    /// so the test checks each buffer against its own.)
+    #[test]
+    fn page_vecs_keep_their_elements_at_their_page_offsets() {
+        let mut slots = PAGE_SLOTS.to_vec();
+        slots.dedup();
+        assert_eq!(slots.len(), PAGE_SLOTS.len());
+        assert!(slots.iter().all(|s| s % 64 == 0 && *s < 4096));
+        let mut bufs: Vec<PageVec> = (0..5).map(|_| PageVec::new()).collect();
+        let n = 5000;
+        for i in 0..n {
+            for b in &mut bufs {
+                b.push(Vec3::new(i as f64, 1.0, -(i as f64)));
+                assert_eq!(b.as_ptr() as usize % 4096, b.slot);
+            }
+        }
+        let copy = bufs[0].clone();
+        for b in bufs.iter().chain([&copy]) {
+            assert_eq!(b.len(), n);
+            assert_eq!(b.as_ptr() as usize % 4096, b.slot);
+            for (i, e) in b.iter().enumerate() {
+                assert_eq!(*e, Vec3::new(i as f64, 1.0, -(i as f64)));
+            }
         }
     }
 

@@ -25,7 +25,7 @@ use crate::control::{Controller, Kinematics};
 use crate::energy::Energy;
 use crate::error::{self, SimError};
 use crate::force::{Force, ForceContext, ForceHandle, ForceSet, JacobianSink, Stiffness};
-use crate::layout::{all_finite, flat};
+use crate::layout::{all_finite, flat, PageVec};
 use crate::parallel::{self, Executor, Par, Threads};
 use crate::Vec3;
 
@@ -39,17 +39,17 @@ pub const PARALLEL_MIN_PARTICLES: usize = 2048;
 pub struct ParticleSystem {
     pub(crate) mass: Vec<f64>,
     pub(crate) inv_mass: Vec<f64>,
-    pub(crate) x: Vec<Vec3>,
-    pub(crate) v: Vec<Vec3>,
-    pub(crate) f: Vec<Vec3>,
+    pub(crate) x: PageVec,
+    pub(crate) v: PageVec,
+    pub(crate) f: PageVec,
     pub(crate) t: f64,
     forces: ForceSet,
     controls: Vec<(usize, Box<dyn Controller>)>,
     controlled: Vec<bool>,
     /// Stage buffers: positions and velocities of a trial state, and the
     /// back buffers of structured integrators.
-    pub(crate) sx: Vec<Vec3>,
-    pub(crate) sv: Vec<Vec3>,
+    pub(crate) sx: PageVec,
+    pub(crate) sv: PageVec,
     evaluations: u64,
     revision: u64,
     /// Plane colliders (collide/). `None` for a scene without planes, so

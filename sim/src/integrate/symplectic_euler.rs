@@ -137,10 +137,10 @@ unsafe fn update_avx512(
     let zero = _mm512_setzero_pd();
     let mut check = zero;
     // The loads of the next eight particles are issued before the stores
-    // of these eight (software pipelining): the system's arrays tend to
-    // sit at nearly the same offset within a 4 KiB page, and a load issued
-    // after a store to an address equal in its low 12 bits waits for the
-    // store (4K aliasing), which otherwise stalls every load of the loop.
+    // of these eight (software pipelining): a load issued after a store
+    // to an address equal in its low 12 bits waits for the store (4K
+    // aliasing). The system's arrays start at distinct page offsets
+    // (layout::PageVec), the pipelining covers arrays that do not.
     // SAFETY (all loads): k + 8 ≤ full ≤ n, so 8 numbers from k in w and
     // 24 from 3k in the coordinate views.
     let group = |k: usize| unsafe {
