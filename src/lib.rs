@@ -43,12 +43,14 @@ pub mod viewer;
 /// What most programs need: `use phasespace::prelude::*;`.
 pub mod prelude {
     pub use phasespace_macros::constraint;
+    pub use phasespace_sim::collide::{
+        Colliding, ContactSettings, Friction, PlaneCollider, Policy,
+    };
     pub use phasespace_sim::constraint::Constraint;
     pub use phasespace_sim::control::{CircleMotor, Controller, Fixed};
     pub use phasespace_sim::force::{
         DampedSpring, Drag, EnergyForce, Force, ForceContext, Gravity, MouseSpring, ParticleDrag,
     };
-    pub use phasespace_sim::collide::{Colliding, ContactSettings, Friction, PlaneCollider, Policy};
     pub use phasespace_sim::integrate::*;
     pub use phasespace_sim::{Energy, ParticleSystem, SimError, Vec3};
 }

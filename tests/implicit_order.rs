@@ -42,9 +42,25 @@ fn oscillator_error(integrator: &mut dyn Integrator, per_sample: usize) -> (f64,
     (dt, err)
 }
 
+/// A named integrator constructor, its expected order and the step counts.
+type OrderCase = (
+    &'static str,
+    fn() -> Box<dyn Integrator>,
+    f64,
+    &'static [usize],
+);
+
+/// A named constructor from settings, the settings and the expected order.
+type SettingsCase = (
+    &'static str,
+    fn(ImplicitSettings) -> Box<dyn Integrator>,
+    ImplicitSettings,
+    f64,
+);
+
 #[test]
 fn backward_euler_is_first_order_and_implicit_midpoint_second_order_on_the_oscillator() {
-    let cases: [(&str, fn() -> Box<dyn Integrator>, f64, &[usize]); 2] = [
+    let cases: [OrderCase; 2] = [
         (
             "backward-euler",
             || Box::new(BackwardEuler::new()),
@@ -103,12 +119,7 @@ fn exact_and_definite_jacobians_change_the_order_of_the_linearised_midpoint_only
     let reference = pendulum_end(&mut Rk4::new(), 64 * 1280);
     let sizes = [160, 320, 640, 1280];
     let newton = |s: ImplicitSettings| s.with_newton(50, 1e-13);
-    let cases: [(
-        &str,
-        fn(ImplicitSettings) -> Box<dyn Integrator>,
-        ImplicitSettings,
-        f64,
-    ); 5] = [
+    let cases: [SettingsCase; 5] = [
         (
             "BE definite",
             |s| Box::new(BackwardEuler::with_settings(s)),

@@ -48,7 +48,9 @@ fn is_stable(chain: &StiffChain, name: &str, dt: f64) -> bool {
     let e0 = energy(&sys);
     let mut integrator = phasespace::integrate::by_name(name).unwrap();
     for _ in 0..STEPS {
-        if integrator.step(&mut sys, dt).is_err() || !(energy(&sys) <= GROWTH * e0) {
+        // A NaN energy counts as growth: `<=` is false for it.
+        let bounded = energy(&sys) <= GROWTH * e0;
+        if integrator.step(&mut sys, dt).is_err() || !bounded {
             return false;
         }
     }

@@ -21,8 +21,8 @@ mod energy;
 pub(crate) mod error;
 pub mod force;
 pub mod integrate;
-pub mod linalg;
 mod layout;
+pub mod linalg;
 pub mod parallel;
 pub mod scenes;
 // Spatial interaction forces on spatial buckets (issue 5).
@@ -39,8 +39,8 @@ pub use force::{
     ParticleDrag,
 };
 pub use integrate::Integrator;
-pub use parallel::Threads;
 pub use nalgebra::Matrix3;
+pub use parallel::Threads;
 pub use system::ParticleSystem;
 
 /// A 3-vector of `f64`: positions, velocities, forces (m, m/s, N).

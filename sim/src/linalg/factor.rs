@@ -139,7 +139,7 @@ impl DirectSolver {
     pub fn needs_analysis(&self, a: &BlockSparse, filter: &Filter) -> bool {
         self.analysis
             .as_ref()
-            .map_or(true, |an| !same_key(an, a, filter))
+            .is_none_or(|an| !same_key(an, a, filter))
     }
 
     /// The cost of the factor of the current analysis.
