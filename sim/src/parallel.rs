@@ -462,6 +462,58 @@ impl SlabSchedule {
         }
     }
 
+    /// Run every item on the calling thread, sweeping the particles once
+    /// from the lowest index up, and tell `stage` when each particle is
+    /// first needed and when it has received its last term.
+    ///
+    /// Step `j` runs slab `2j`, then slab `2j − 1`. A particle of slab `s`
+    /// receives terms only from the items of slabs `s − 1` and `s`, one
+    /// even and one odd, and in this order it gets the even slab's before
+    /// the odd slab's, exactly as in [`run`](Self::run): every accumulator
+    /// receives the same terms in the same order, so the results are the
+    /// same bits as `run`'s on any number of threads. What the sweep adds is
+    /// locality: the caller prepares particles just before their first use
+    /// ([`Sweep::Enter`], two slabs ahead) and finishes them right after
+    /// their last ([`Sweep::Leave`], one slab behind), while they are still
+    /// in the cache, instead of in separate passes over the whole system.
+    ///
+    /// With wide items (which may touch any particle) every `Leave` waits
+    /// until they have run, at the end. The `Enter` ranges, and the `Leave`
+    /// ranges, each cover `0..len` once, in increasing order; every
+    /// [`Sweep::Items`] writes only to entered, not yet left particles.
+    pub fn sweep(&self, mut stage: impl FnMut(Sweep<'_>)) {
+        let slabs = self.starts.len() - 1;
+        let w = self.width;
+        let (mut entered, mut left) = (0, 0);
+        let items = |k: usize| &self.order[self.starts[k]..self.starts[k + 1]];
+        for j in 0..=slabs.div_ceil(2) {
+            let need = ((2 * j + 2) * w).min(self.len);
+            if need > entered {
+                stage(Sweep::Enter(entered..need));
+                entered = need;
+            }
+            for k in [2 * j, (2 * j).wrapping_sub(1)] {
+                if k < slabs && !items(k).is_empty() {
+                    stage(Sweep::Items(items(k)));
+                }
+            }
+            let done = ((2 * j + 1) * w).min(self.len);
+            if self.wide.is_empty() && done > left {
+                stage(Sweep::Leave(left..done));
+                left = done;
+            }
+        }
+        if entered < self.len {
+            stage(Sweep::Enter(entered..self.len));
+        }
+        if !self.wide.is_empty() {
+            stage(Sweep::Items(&self.wide));
+        }
+        if left < self.len {
+            stage(Sweep::Leave(left..self.len));
+        }
+    }
+
     /// Run the tiles `range` (tile `j` is slab `2 j + colour`) on `parts`,
     /// the accumulators from the first tile's base on.
     fn tiles<T: Send, const K: usize>(
@@ -499,6 +551,17 @@ impl SlabSchedule {
             || self.tiles(par, colour, mid..range.end, r, body),
         );
     }
+}
+
+/// A stage of [`SlabSchedule::sweep`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Sweep<'a> {
+    /// These particles are about to be read or written for the first time.
+    Enter(Range<usize>),
+    /// Run these items (indices into the schedule's spans).
+    Items(&'a [u32]),
+    /// These particles have received every term.
+    Leave(Range<usize>),
 }
 
 #[cfg(test)]
@@ -553,6 +616,61 @@ mod tests {
             });
             assert_eq!(got, expected);
             assert!(runs.iter().all(|&r| r == 1), "every item runs once");
+        }
+    }
+
+    #[test]
+    fn the_sweep_adds_the_same_bits_as_the_parallel_run_within_its_stages() {
+        let len = 1000;
+        let all = spans(len);
+        // Terms whose sums round: any change of order changes bits.
+        let term = |i: u32| 1.0 / (3.0 + f64::from(i)) + 1e-3 * f64::from(i).sqrt();
+        for (spans, wide) in [(&all[..], true), (&all[1..50], false)] {
+            let sched = SlabSchedule::new(len, spans, 8);
+            assert_eq!(sched.wide_items() > 0, wide);
+            let mut reference = vec![0.0; len];
+            sched.run(Par::new(true), [&mut reference[..]], &|items, base, [w]| {
+                for &i in items {
+                    for p in spans[i as usize].clone() {
+                        w[p - base] += term(i);
+                    }
+                }
+            });
+            // 0 = not entered, 1 = entered, 2 = left.
+            let mut state = vec![0u8; len];
+            let mut got = vec![f64::NAN; len];
+            let mut runs = vec![0u32; spans.len()];
+            sched.sweep(|stage| match stage {
+                Sweep::Enter(r) => {
+                    assert!(
+                        state[r.clone()].iter().all(|&s| s == 0),
+                        "{r:?} entered twice"
+                    );
+                    state[r.clone()].fill(1);
+                    got[r].fill(0.0);
+                }
+                Sweep::Items(items) => {
+                    for &i in items {
+                        runs[i as usize] += 1;
+                        for p in spans[i as usize].clone() {
+                            assert_eq!(state[p], 1, "item {i} writes to {p} outside the sweep");
+                            got[p] += term(i);
+                        }
+                    }
+                }
+                Sweep::Leave(r) => {
+                    assert!(state[r.clone()].iter().all(|&s| s == 1), "{r:?} left early");
+                    state[r].fill(2);
+                }
+            });
+            assert!(state.iter().all(|&s| s == 2), "every particle left");
+            assert!(runs.iter().all(|&r| r == 1), "every item runs once");
+            assert!(
+                got.iter()
+                    .zip(&reference)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "the sweep changed the order of summation"
+            );
         }
     }
 

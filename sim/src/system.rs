@@ -377,8 +377,22 @@ impl ParticleSystem {
     /// Compute the forces at the committed state into the accumulators
     /// (controlled particles first set from their controllers).
     pub fn compute_forces(&mut self) -> Result<(), SimError> {
+        self.compute_forces_checked(true)
+    }
+
+    /// [`compute_forces`](Self::compute_forces), with the check that every
+    /// free particle's force is finite (and the zeroing of non-finite forces
+    /// on controlled particles) left to the caller when `check` is false.
+    ///
+    /// For integrators whose update detects a non-finite result anyway
+    /// (semi-implicit Euler): they call [`check_forces`](Self::check_forces)
+    /// only when it does, which saves a pass over the forces per step.
+    pub(crate) fn compute_forces_checked(&mut self, check: bool) -> Result<(), SimError> {
         self.apply_controls_committed();
         self.evaluations += 1;
+        // Contact forces are computed from the other forces: those must
+        // have been checked first.
+        let check = check || self.colliders.is_some();
         let ctx = ForceContext {
             x: &self.x,
             v: &self.v,
@@ -387,7 +401,12 @@ impl ParticleSystem {
         };
         let (forces, f, controlled) = (&mut self.forces, &mut self.f, &self.controlled);
         Self::run_parallel(self.threads, &mut self.executor, ctx.x.len(), |par| {
-            evaluate(par, forces, &ctx, f, controlled)
+            forces.apply(par, &ctx, f);
+            if check {
+                check_forces(forces, &ctx, f, controlled)
+            } else {
+                Ok(())
+            }
         })?;
         // Resting-contact and friction forces of plane colliders, after all
         // other forces (collide/contact.rs); skipped without planes.
@@ -395,6 +414,21 @@ impl ParticleSystem {
             c.add_contact_forces(&self.x, &self.v, &self.inv_mass, &mut self.f);
         }
         Ok(())
+    }
+
+    /// The check [`compute_forces_checked`](Self::compute_forces_checked)
+    /// skips when told to, on the accumulated forces at the committed
+    /// state: forces on controlled particles that are not finite are
+    /// zeroed; a non-finite force on a free particle is an error naming the
+    /// force responsible.
+    pub(crate) fn check_forces(&mut self) -> Result<(), SimError> {
+        let ctx = ForceContext {
+            x: &self.x,
+            v: &self.v,
+            mass: &self.mass,
+            t: self.t,
+        };
+        check_forces(&self.forces, &ctx, &mut self.f, &self.controlled)
     }
 
     /// Compute the forces at a trial state (`x`, `v` in the stage buffers,

@@ -43,38 +43,50 @@ impl Integrator for SymplecticEuler {
         // thread pool; the update is a map over fixed blocks of particles,
         // so its result does not depend on the threads.
         let finite = sys.with_threads(|sys, par| -> Result<bool, SimError> {
-            sys.compute_forces()?;
-            let ParticleSystem {
-                x,
-                v,
-                f,
-                inv_mass,
-                sx,
-                sv,
-                ..
-            } = sys;
-            let (x, v, f, w) = (&x[..], &v[..], &f[..], &inv_mass[..]);
-            let par = par.at_least(x.len(), 2 * BLOCK);
-            Ok(parallel::for_chunks_all(
-                par,
-                [&mut sx[..], &mut sv[..]],
-                BLOCK,
-                &|base, [xn, vn]| {
-                    let end = base + xn.len();
-                    update(
-                        &x[base..end],
-                        &v[base..end],
-                        &f[base..end],
-                        &w[base..end],
-                        h,
-                        xn,
-                        vn,
-                    )
-                },
-            ))
+            // The forces' finiteness check is left to the update: a
+            // non-finite force on any particle makes its new velocity
+            // non-finite (a controlled particle's too, as 0 · ∞ is NaN).
+            // Only then are the forces checked, which names a singular
+            // force or zeroes the forces on controlled particles, and the
+            // update is redone: the same result as checking first, without
+            // a pass over the forces on every step.
+            sys.compute_forces_checked(false)?;
+            if update_all(sys, par, h) {
+                return Ok(true);
+            }
+            sys.check_forces()?;
+            Ok(update_all(sys, par, h))
         })?;
         sys.commit_stage_checked(t + h, self.name(), finite)
     }
+}
+
+/// The update of every particle from the accumulated forces into the
+/// stage buffers; whether every new coordinate is finite.
+fn update_all(sys: &mut ParticleSystem, par: parallel::Par, h: f64) -> bool {
+    let ParticleSystem {
+        x,
+        v,
+        f,
+        inv_mass,
+        sx,
+        sv,
+        ..
+    } = sys;
+    let (x, v, f, w) = (&x[..], &v[..], &f[..], &inv_mass[..]);
+    let par = par.at_least(x.len(), 2 * BLOCK);
+    parallel::for_chunks_all(par, [&mut sx[..], &mut sv[..]], BLOCK, &|base, [xn, vn]| {
+        let end = base + xn.len();
+        update(
+            &x[base..end],
+            &v[base..end],
+            &f[base..end],
+            &w[base..end],
+            h,
+            xn,
+            vn,
+        )
+    })
 }
 
 /// Particles per block of the update when split over threads.
@@ -220,4 +232,72 @@ fn update_portable(
         }
     }
     check.iter().sum::<f64>() == 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::force::{Force, ForceContext, Gravity};
+
+    /// A force that is infinite on one particle and zero elsewhere.
+    #[derive(Clone, Debug)]
+    struct Infinite([usize; 1]);
+
+    impl Force for Infinite {
+        type Cache = ();
+        fn kind(&self) -> &'static str {
+            "infinite"
+        }
+        fn particles(&self) -> &[usize] {
+            &self.0
+        }
+        fn apply(&self, _ctx: &ForceContext, f: &mut [Vec3]) {
+            f[self.0[0]].x += f64::INFINITY;
+        }
+    }
+
+    /// Two particles under gravity, particle 0 fixed.
+    fn system() -> ParticleSystem {
+        let mut sys = ParticleSystem::new();
+        sys.add_particle(1.0, Vec3::new(0.0, 1.0, 0.0), Vec3::zeros())
+            .unwrap();
+        sys.add_particle(2.0, Vec3::new(1.0, 2.0, 0.0), Vec3::new(0.5, 0.0, 0.0))
+            .unwrap();
+        sys.fix(0).unwrap();
+        sys.add_force(Gravity::new(Vec3::new(0.0, -9.81, 0.0)))
+            .unwrap();
+        sys
+    }
+
+    #[test]
+    fn the_deferred_force_check_drops_non_finite_forces_on_controlled_particles() {
+        let mut plain = system();
+        let mut with_bad = system();
+        with_bad.add_force(Infinite([0])).unwrap();
+        let mut integrator = SymplecticEuler::new();
+        for _ in 0..10 {
+            integrator.step(&mut plain, 0.01).unwrap();
+            integrator.step(&mut with_bad, 0.01).unwrap();
+        }
+        assert_eq!(plain.positions(), with_bad.positions());
+        assert_eq!(plain.velocities(), with_bad.velocities());
+    }
+
+    #[test]
+    fn the_deferred_force_check_names_a_non_finite_force_on_a_free_particle() {
+        let mut sys = system();
+        sys.add_force(Infinite([1])).unwrap();
+        let (x, v) = (sys.positions().to_vec(), sys.velocities().to_vec());
+        match SymplecticEuler::new().step(&mut sys, 0.01) {
+            Err(SimError::SingularForce {
+                force, particles, ..
+            }) => {
+                assert_eq!(force, "infinite");
+                assert_eq!(particles, vec![1]);
+            }
+            other => panic!("expected SingularForce, got {other:?}"),
+        }
+        assert_eq!((sys.positions(), sys.velocities()), (&x[..], &v[..]));
+        assert_eq!(sys.time(), 0.0);
+    }
 }

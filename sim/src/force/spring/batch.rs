@@ -41,7 +41,7 @@
 use super::avx512;
 use super::DampedSpring;
 use crate::force::ForceContext;
-use crate::parallel::{self, Par, SlabSchedule};
+use crate::parallel::{self, Par, SlabSchedule, Sweep};
 use crate::Vec3;
 
 /// A stretch of `len` springs with `a = a0 + k`, `b = b0 + k` and the same
@@ -273,6 +273,14 @@ fn soa_arrays(buf: &mut Vec<f64>, n: usize) -> [&mut [f64]; 9] {
 
 /// The whole batched evaluation: transpose (and zero the SoA
 /// accumulators), every piece on the thread schedule, add back into `f`.
+///
+/// On one thread the three passes are interleaved by
+/// [`SlabSchedule::sweep`]: each block of particles is transposed just
+/// before the first piece that reads it and added back right after the last
+/// piece that writes it, so a large system streams through the cache once
+/// instead of three times. The pieces run in an order that gives every
+/// accumulator its terms in the same order as the parallel schedule, so
+/// both compute the same bits.
 fn evaluate(
     par: Par,
     isa: Isa,
@@ -284,22 +292,38 @@ fn evaluate(
 ) {
     let n = ctx.x.len();
     let par = par.at_least(n, 2 * BLOCK);
+    if !par.is_parallel() {
+        let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa;
+        schedule.sweep(|stage| match stage {
+            Sweep::Enter(r) => {
+                let bufs = [
+                    &mut *px, &mut *py, &mut *pz, &mut *vx, &mut *vy, &mut *vz, &mut *fx, &mut *fy,
+                    &mut *fz,
+                ];
+                let bufs = bufs.map(|b| &mut b[r.clone()]);
+                transpose_block(isa, &ctx.x[r.clone()], &ctx.v[r], bufs);
+            }
+            Sweep::Items(items) => {
+                let state = State {
+                    x: [&*px, &*py, &*pz],
+                    v: [&*vx, &*vy, &*vz],
+                };
+                let out = [&mut fx[..n], &mut fy[..n], &mut fz[..n]];
+                tile(isa, runs, items, &state, 0, out);
+            }
+            Sweep::Leave(r) => {
+                let acc = [&fx[r.clone()], &fy[r.clone()], &fz[r.clone()]];
+                add_back_block(isa, &mut f[r], acc);
+            }
+        });
+        return;
+    }
     {
         let bufs = soa.each_mut().map(|b| &mut b[..n]);
         parallel::for_chunks(par, bufs, BLOCK, &|base, bufs| {
             let len = bufs[0].len();
             let (x, v) = (&ctx.x[base..base + len], &ctx.v[base..base + len]);
-            #[cfg(target_arch = "x86_64")]
-            if isa == Isa::Avx512 {
-                // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
-                return unsafe { avx512::transpose(x, v, bufs) };
-            }
-            let [px, py, pz, vx, vy, vz, fx, fy, fz] = bufs;
-            transpose(x, [px, py, pz]);
-            transpose(v, [vx, vy, vz]);
-            fx.fill(0.0);
-            fy.fill(0.0);
-            fz.fill(0.0);
+            transpose_block(isa, x, v, bufs);
         });
     }
     let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa;
@@ -314,23 +338,43 @@ fn evaluate(
     );
     let (fx, fy, fz) = (&fx[..n], &fy[..n], &fz[..n]);
     parallel::for_chunks(par, [f], BLOCK, &|base, [f]| {
-        let len = f.len();
-        let (fx, fy, fz) = (
-            &fx[base..base + len],
-            &fy[base..base + len],
-            &fz[base..base + len],
-        );
-        #[cfg(target_arch = "x86_64")]
-        if isa == Isa::Avx512 {
-            // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
-            return unsafe { avx512::add_back(f, [fx, fy, fz]) };
-        }
-        for (fi, ((fx, fy), fz)) in f.iter_mut().zip(fx.iter().zip(fy).zip(fz)) {
-            fi.x += fx;
-            fi.y += fy;
-            fi.z += fz;
-        }
+        let r = base..base + f.len();
+        add_back_block(isa, f, [&fx[r.clone()], &fy[r.clone()], &fz[r]]);
     });
+}
+
+/// Positions and velocities of a block of particles into the first six
+/// coordinate arrays, the last three (the accumulators) zeroed.
+#[inline]
+fn transpose_block(isa: Isa, x: &[Vec3], v: &[Vec3], bufs: [&mut [f64]; 9]) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx512 {
+        // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
+        return unsafe { avx512::transpose(x, v, bufs) };
+    }
+    let _ = isa;
+    let [px, py, pz, vx, vy, vz, fx, fy, fz] = bufs;
+    transpose(x, [px, py, pz]);
+    transpose(v, [vx, vy, vz]);
+    fx.fill(0.0);
+    fy.fill(0.0);
+    fz.fill(0.0);
+}
+
+/// `f += (fx, fy, fz)` over a block of particles.
+#[inline]
+fn add_back_block(isa: Isa, f: &mut [Vec3], [fx, fy, fz]: [&[f64]; 3]) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx512 {
+        // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
+        return unsafe { avx512::add_back(f, [fx, fy, fz]) };
+    }
+    let _ = isa;
+    for (fi, ((fx, fy), fz)) in f.iter_mut().zip(fx.iter().zip(fy).zip(fz)) {
+        fi.x += fx;
+        fi.y += fy;
+        fi.z += fz;
+    }
 }
 
 /// Copy vectors into three coordinate arrays.
