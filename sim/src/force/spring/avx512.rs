@@ -87,7 +87,7 @@ unsafe fn load(s: &[f64], i: usize) -> __m512d {
 #[inline]
 #[target_feature(enable = "avx512f")]
 unsafe fn forces(run: &Run, st: &State, k: usize, keep: __mmask8) -> [__m512d; 3] {
-    let (a, b) = (run.a0 + k, run.b0 + k);
+    let (a, b) = (run.a0 - st.origin + k, run.b0 - st.origin + k);
     // SAFETY: a + 8 and b + 8 are at most the particle count plus 7, within
     // the padding (caller).
     let (l, ldot) = unsafe {

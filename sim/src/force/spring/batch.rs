@@ -212,7 +212,7 @@ impl SpringCache {
             ..
         } = self;
         let schedule = schedule.as_ref().expect("built above");
-        evaluate(par, isa, runs, schedule, ctx, soa_arrays(soa, n), f);
+        evaluate(par, isa, runs, schedule, ctx, soa, f);
     }
 }
 
@@ -273,51 +273,22 @@ fn soa_arrays(buf: &mut Vec<f64>, n: usize) -> [&mut [f64]; 9] {
 
 /// The whole batched evaluation: transpose (and zero the SoA
 /// accumulators), every piece on the thread schedule, add back into `f`.
-///
-/// On one thread the three passes are interleaved by
-/// [`SlabSchedule::sweep`]: each block of particles is transposed just
-/// before the first piece that reads it and added back right after the last
-/// piece that writes it, so a large system streams through the cache once
-/// instead of three times. The pieces run in an order that gives every
-/// accumulator its terms in the same order as the parallel schedule, so
-/// both compute the same bits.
+/// On one thread, [`sweep`] does the same work in one pass.
 fn evaluate(
     par: Par,
     isa: Isa,
     runs: &[Run],
     schedule: &SlabSchedule,
     ctx: &ForceContext,
-    mut soa: [&mut [f64]; 9],
+    buf: &mut Vec<f64>,
     f: &mut [Vec3],
 ) {
     let n = ctx.x.len();
     let par = par.at_least(n, 2 * BLOCK);
     if !par.is_parallel() {
-        let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa;
-        schedule.sweep(|stage| match stage {
-            Sweep::Enter(r) => {
-                let bufs = [
-                    &mut *px, &mut *py, &mut *pz, &mut *vx, &mut *vy, &mut *vz, &mut *fx, &mut *fy,
-                    &mut *fz,
-                ];
-                let bufs = bufs.map(|b| &mut b[r.clone()]);
-                transpose_block(isa, &ctx.x[r.clone()], &ctx.v[r], bufs);
-            }
-            Sweep::Items(items) => {
-                let state = State {
-                    x: [&*px, &*py, &*pz],
-                    v: [&*vx, &*vy, &*vz],
-                };
-                let out = [&mut fx[..n], &mut fy[..n], &mut fz[..n]];
-                tile(isa, runs, items, &state, 0, out);
-            }
-            Sweep::Leave(r) => {
-                let acc = [&fx[r.clone()], &fy[r.clone()], &fz[r.clone()]];
-                add_back_block(isa, &mut f[r], acc);
-            }
-        });
-        return;
+        return sweep(isa, runs, schedule, ctx, buf, f);
     }
+    let mut soa = soa_arrays(buf, n);
     {
         let bufs = soa.each_mut().map(|b| &mut b[..n]);
         parallel::for_chunks(par, bufs, BLOCK, &|base, bufs| {
@@ -330,6 +301,7 @@ fn evaluate(
     let state = State {
         x: [px, py, pz],
         v: [vx, vy, vz],
+        origin: 0,
     };
     schedule.run(
         par,
@@ -340,6 +312,71 @@ fn evaluate(
     parallel::for_chunks(par, [f], BLOCK, &|base, [f]| {
         let r = base..base + f.len();
         add_back_block(isa, f, [&fx[r.clone()], &fy[r.clone()], &fz[r]]);
+    });
+}
+
+/// Slabs of particles the one-thread sweep keeps as coordinate arrays.
+const WINDOW_SLABS: usize = 8;
+
+/// The batched evaluation on one thread, in one pass
+/// ([`SlabSchedule::sweep`]): each block of particles is transposed just
+/// before the first piece that reads it and added back right after the last
+/// piece that writes it, so a large system streams through the cache once
+/// instead of three times. The pieces run in an order that gives every
+/// accumulator its terms in the same order as the parallel schedule, so
+/// both compute the same bits.
+///
+/// The coordinate arrays hold only a window of [`WINDOW_SLABS`] slabs,
+/// from particle `origin` on: when the next block does not fit, the live
+/// particles (entered, not yet left: at most three slabs) move to the
+/// front. The arrays then stay in the cache instead of being written back
+/// to memory on every evaluation. With wide pieces (which may touch any
+/// particle, so nothing leaves before the end) the window is the whole
+/// system.
+fn sweep(
+    isa: Isa,
+    runs: &[Run],
+    schedule: &SlabSchedule,
+    ctx: &ForceContext,
+    buf: &mut Vec<f64>,
+    f: &mut [Vec3],
+) {
+    let n = ctx.x.len();
+    let cap = if schedule.wide_items() == 0 {
+        (WINDOW_SLABS * schedule.width()).min(n)
+    } else {
+        n
+    };
+    let mut soa = soa_arrays(buf, cap);
+    let (mut origin, mut left) = (0, 0);
+    schedule.sweep(|stage| match stage {
+        Sweep::Enter(r) => {
+            if r.end - origin > cap {
+                for array in soa.iter_mut() {
+                    array.copy_within(left - origin..r.start - origin, 0);
+                }
+                origin = left;
+            }
+            let w = r.start - origin..r.end - origin;
+            let bufs = soa.each_mut().map(|b| &mut b[w.clone()]);
+            transpose_block(isa, &ctx.x[r.clone()], &ctx.v[r], bufs);
+        }
+        Sweep::Items(items) => {
+            let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa.each_mut();
+            let state = State {
+                x: [&*px, &*py, &*pz],
+                v: [&*vx, &*vy, &*vz],
+                origin,
+            };
+            let out = [&mut fx[..cap], &mut fy[..cap], &mut fz[..cap]];
+            tile(isa, runs, items, &state, origin, out);
+        }
+        Sweep::Leave(r) => {
+            let w = r.start - origin..r.end - origin;
+            let acc = [6, 7, 8].map(|c| &soa[c][w.clone()]);
+            add_back_block(isa, &mut f[r.clone()], acc);
+            left = r.end;
+        }
     });
 }
 
@@ -393,9 +430,11 @@ fn transpose(v: &[Vec3], [x, y, z]: [&mut [f64]; 3]) {
 }
 
 /// Positions and velocities as coordinate arrays (padded by [`LANES`]).
+/// Index `i` of an array holds particle `origin + i`.
 pub(super) struct State<'a> {
     pub(super) x: [&'a [f64]; 3],
     pub(super) v: [&'a [f64]; 3],
+    pub(super) origin: usize,
 }
 
 /// A window of the force accumulators as coordinate arrays, starting at
@@ -483,7 +522,7 @@ fn piece(run: &Run, st: &State, forces: &mut [[f64; PIECE]; 3]) {
 #[inline(always)]
 fn chunk(run: &Run, k: usize, st: &State) -> [[f64; LANES]; 3] {
     const W: usize = LANES;
-    let (a, b) = (run.a0 + k, run.b0 + k);
+    let (a, b) = (run.a0 - st.origin + k, run.b0 - st.origin + k);
     let load = |s: &[f64], at: usize| -> [f64; W] { s[at..at + W].try_into().expect("W entries") };
     let (xa, ya, za) = (load(st.x[0], a), load(st.x[1], a), load(st.x[2], a));
     let (xb, yb, zb) = (load(st.x[0], b), load(st.x[1], b), load(st.x[2], b));
@@ -522,8 +561,9 @@ mod tests {
     /// Springs along rows and columns of a jittered grid, so that they form
     /// runs of every length and offset (including `b = a + d` with d < 8,
     /// where a chunk's `a` and `b` ranges overlap, and runs with b < a),
-    /// plus a few stray springs.
-    fn grid(n: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<DampedSpring>) {
+    /// plus (if `stray`) a few stray springs: one spans the whole grid, so
+    /// it is run last and the one-thread sweep keeps every particle.
+    fn grid(n: usize, stray: bool) -> (Vec<Vec3>, Vec<Vec3>, Vec<DampedSpring>) {
         let mut seed = 0x9E37_79B9_7F4A_7C15u64;
         let mut rnd = move || {
             seed ^= seed << 13;
@@ -558,15 +598,26 @@ mod tests {
                 }
             }
         }
-        springs.push(DampedSpring::new(5, 3, 1.0, 10.0, 0.0));
-        springs.push(DampedSpring::new(0, n * n - 1, 2.0, 1.0, 0.1));
+        if stray {
+            springs.push(DampedSpring::new(5, 3, 1.0, 10.0, 0.0));
+            springs.push(DampedSpring::new(0, n * n - 1, 2.0, 1.0, 0.1));
+        }
         (x, v, springs)
     }
 
     #[test]
     fn the_batched_kernel_matches_the_scalar_law() {
-        for n in [3, 9, 17, 40, 60] {
-            let (x, v, springs) = grid(n);
+        // Without stray springs, the sweep's window of coordinate arrays
+        // slides along the larger grids.
+        for (n, stray) in [
+            (3, true),
+            (9, true),
+            (17, true),
+            (40, true),
+            (60, true),
+            (60, false),
+        ] {
+            let (x, v, springs) = grid(n, stray);
             let mass = vec![1.0; x.len()];
             let ctx = ForceContext {
                 x: &x,
@@ -589,6 +640,13 @@ mod tests {
             for isa in Isa::available() {
                 let mut batched = vec![Vec3::zeros(); x.len()];
                 cache.apply_with(isa, &springs, &ctx, &mut batched);
+                if !stray {
+                    let schedule = cache.schedule.as_ref().expect("built");
+                    assert!(
+                        schedule.wide_items() == 0 && WINDOW_SLABS * schedule.width() < x.len(),
+                        "n = {n}: the sweep's window should slide"
+                    );
+                }
                 // Split over threads: the same bits.
                 let mut split = vec![Vec3::zeros(); x.len()];
                 parallel::scoped(Par::new(true), || {
