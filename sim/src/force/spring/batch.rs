@@ -364,8 +364,8 @@ fn sweep(
         Sweep::Items(items) => {
             let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa.each_mut();
             let state = State {
-                x: [&*px, &*py, &*pz],
-                v: [&*vx, &*vy, &*vz],
+                x: [px, py, pz].map(|a| &**a),
+                v: [vx, vy, vz].map(|a| &**a),
                 origin,
             };
             let out = [&mut fx[..cap], &mut fy[..cap], &mut fz[..cap]];
