@@ -151,7 +151,7 @@ impl ViewerApp {
                 self.model = before.model;
                 self.runner.restore(before.system, before.mouse);
                 self.status = Some(format!("{label}: {e}"));
-                Err(e.into())
+                Err(e)
             }
         }
     }

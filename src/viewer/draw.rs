@@ -192,7 +192,7 @@ impl ViewerApp {
             // Two unit tangents of the plane; in 2D the first lies in x–y.
             let t1 = Vec3::new(-n.y, n.x, 0.0)
                 .try_normalize(1e-12)
-                .unwrap_or_else(|| Vec3::x());
+                .unwrap_or_else(Vec3::x);
             let t2 = n.cross(&t1);
             let c = plane.point + t1 * t1.dot(&(self.camera.focus() - plane.point));
             if self.camera.is_orbit() {

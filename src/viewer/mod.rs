@@ -33,6 +33,7 @@ pub mod history;
 pub mod model;
 pub mod panel;
 pub mod runner;
+mod timing;
 pub mod tools;
 mod window;
 
