@@ -99,6 +99,16 @@ impl Par {
         self.0
     }
 
+    /// How many threads the work may be split over: those of the current
+    /// pool when parallel, else 1.
+    pub fn threads(self) -> usize {
+        #[cfg(feature = "parallel")]
+        if self.0 {
+            return rayon::current_num_threads();
+        }
+        1
+    }
+
     /// This token, made sequential when the work (`len` units, for example
     /// particles) is smaller than `min`: too little to pay for waking other
     /// threads. The result is the same either way.
@@ -483,26 +493,7 @@ impl SlabSchedule {
     /// [`Sweep::Items`] writes only to entered, not yet left particles.
     pub fn sweep(&self, mut stage: impl FnMut(Sweep<'_>)) {
         let slabs = self.starts.len() - 1;
-        let w = self.width;
-        let (mut entered, mut left) = (0, 0);
-        let items = |k: usize| &self.order[self.starts[k]..self.starts[k + 1]];
-        for j in 0..=slabs.div_ceil(2) {
-            let need = ((2 * j + 2) * w).min(self.len);
-            if need > entered {
-                stage(Sweep::Enter(entered..need));
-                entered = need;
-            }
-            for k in [2 * j, (2 * j).wrapping_sub(1)] {
-                if k < slabs && !items(k).is_empty() {
-                    stage(Sweep::Items(items(k)));
-                }
-            }
-            let done = ((2 * j + 1) * w).min(self.len);
-            if self.wide.is_empty() && done > left {
-                stage(Sweep::Leave(left..done));
-                left = done;
-            }
-        }
+        let (entered, left) = self.sweep_steps(0..slabs, !self.wide.is_empty(), &mut stage);
         if entered < self.len {
             stage(Sweep::Enter(entered..self.len));
         }
@@ -512,6 +503,107 @@ impl SlabSchedule {
         if left < self.len {
             stage(Sweep::Leave(left..self.len));
         }
+    }
+
+    /// Cut the slabs into at most `count` parts of consecutive slabs for
+    /// [`sweep_part`](Self::sweep_part), each non-empty and starting at an
+    /// even slab; `None` when there are wide items (which
+    /// may touch any particle, so the particles cannot be shared out).
+    pub fn parts(&self, count: usize) -> Option<Vec<Range<usize>>> {
+        if !self.wide.is_empty() {
+            return None;
+        }
+        let slabs = self.starts.len() - 1;
+        let count = count.clamp(1, (slabs / 2).max(1));
+        let mut cuts: Vec<usize> = (0..=count)
+            .map(|p| {
+                if p == count {
+                    slabs
+                } else {
+                    (p * slabs / count) & !1
+                }
+            })
+            .collect();
+        cuts.dedup();
+        Some(cuts.windows(2).map(|c| c[0]..c[1]).collect())
+    }
+
+    /// The particles a part of [`parts`](Self::parts) owns: those of its
+    /// slabs.
+    pub fn part_particles(&self, slabs: &Range<usize>) -> Range<usize> {
+        (slabs.start * self.width).min(self.len)..(slabs.end * self.width).min(self.len)
+    }
+
+    /// Sweep one part (a range of slabs from [`parts`](Self::parts)): as
+    /// [`sweep`](Self::sweep), but only the part's own particles
+    /// ([`part_particles`](Self::part_particles)) are left, and the items of
+    /// the slab just before the part are run too. Parts may run at once,
+    /// each on its own copy of the accumulators, and each gives its own
+    /// particles exactly the terms, in exactly the order, of
+    /// [`run`](Self::run):
+    ///
+    /// * a particle of the part's first slab `m` (even) receives terms from
+    ///   slab `m − 1` (the previous part's last, odd) and from slab `m`:
+    ///   the sweep's first step runs slab `m`, then slab `m − 1`, so this
+    ///   part computes them both, in the right order, and keeps what slab
+    ///   `m − 1`'s items add to the previous part's particles only in its
+    ///   own copy, which it never leaves;
+    /// * likewise the part's last slab's items add to the next part's first
+    ///   particles only in this part's copy.
+    ///
+    /// The items of each slab at a cut are therefore computed twice, once
+    /// by each neighbour. `Enter` ranges start one slab before the part
+    /// (or at 0) and are increasing; `Leave` ranges cover the part's own
+    /// particles once, in increasing order.
+    ///
+    /// # Panics
+    /// With wide items (use [`sweep`](Self::sweep)), or a part that does
+    /// not start at an even slab.
+    pub fn sweep_part(&self, slabs: Range<usize>, mut stage: impl FnMut(Sweep<'_>)) {
+        assert!(
+            self.wide.is_empty(),
+            "a schedule with wide items has no parts"
+        );
+        assert!(slabs.start % 2 == 0, "parts start at an even slab");
+        self.sweep_steps(slabs, false, &mut stage);
+    }
+
+    /// The steps of [`sweep`](Self::sweep) for the slabs `lo..hi` (`lo`
+    /// even) and the slab before them; `Leave` for the particles of
+    /// `lo..hi` only, unless `hold` (wide items still to come). Returns the
+    /// first particle not entered and the first not left.
+    fn sweep_steps(
+        &self,
+        slabs: Range<usize>,
+        hold: bool,
+        stage: &mut impl FnMut(Sweep<'_>),
+    ) -> (usize, usize) {
+        let w = self.width;
+        let (lo, hi) = (slabs.start, slabs.end.min(self.starts.len() - 1));
+        let own = self.part_particles(&(lo..hi));
+        let first = lo.saturating_sub(1);
+        let (mut entered, mut left) = ((first * w).min(self.len), own.start);
+        let items = |k: usize| &self.order[self.starts[k]..self.starts[k + 1]];
+        for j in lo / 2..=hi.div_ceil(2) {
+            let (even, odd) = (2 * j, (2 * j).wrapping_sub(1));
+            let reach = if even < hi { even + 2 } else { even + 1 };
+            let need = (reach * w).min(self.len);
+            if need > entered {
+                stage(Sweep::Enter(entered..need));
+                entered = need;
+            }
+            for k in [even, odd] {
+                if (first..hi).contains(&k) && !items(k).is_empty() {
+                    stage(Sweep::Items(items(k)));
+                }
+            }
+            let done = ((2 * j + 1) * w).min(own.end);
+            if !hold && done > left {
+                stage(Sweep::Leave(left..done));
+                left = done;
+            }
+        }
+        (entered, left)
     }
 
     /// Run the tiles `range` (tile `j` is slab `2 j + colour`) on `parts`,
@@ -672,6 +764,77 @@ mod tests {
                 "the sweep changed the order of summation"
             );
         }
+    }
+
+    #[test]
+    fn swept_parts_each_give_their_own_particles_the_bits_of_the_parallel_run() {
+        let len = 1000;
+        let spans: Vec<_> = spans(len).into_iter().filter(|s| s.len() < 50).collect();
+        let term = |i: u32| 1.0 / (3.0 + f64::from(i)) + 1e-3 * f64::from(i).sqrt();
+        let sched = SlabSchedule::new(len, &spans, 8);
+        let mut reference = vec![0.0; len];
+        sched.run(
+            Par::SEQUENTIAL,
+            [&mut reference[..]],
+            &|items, base, [w]| {
+                for &i in items {
+                    for p in spans[i as usize].clone() {
+                        w[p - base] += term(i);
+                    }
+                }
+            },
+        );
+        let slabs = len.div_ceil(sched.width());
+        assert!(slabs >= 8);
+        for count in 1..=5 {
+            let parts = sched.parts(count).expect("no wide items");
+            assert_eq!(parts.len(), count, "{slabs} slabs");
+            let mut got = vec![f64::NAN; len];
+            let mut next = 0;
+            for part in parts {
+                assert_eq!(part.start, next, "parts are consecutive");
+                next = part.end;
+                let own = sched.part_particles(&part);
+                // This part's own copy of the accumulators.
+                let mut acc = vec![f64::NAN; len];
+                let mut entered = None::<Range<usize>>;
+                let mut left = own.start;
+                sched.sweep_part(part, |stage| match stage {
+                    Sweep::Enter(r) => {
+                        if let Some(e) = &entered {
+                            assert_eq!(e.end, r.start, "Enter ranges are consecutive");
+                        }
+                        acc[r.clone()].fill(0.0);
+                        entered = Some(entered.clone().map_or(r.start, |e| e.start)..r.end);
+                    }
+                    Sweep::Items(items) => {
+                        for &i in items {
+                            for p in spans[i as usize].clone() {
+                                let e = entered.clone().unwrap_or(0..0);
+                                // Below the part: only into this copy.
+                                let live = p >= left || p < own.start;
+                                assert!(e.contains(&p) && live, "item {i} writes to {p}");
+                                acc[p] += term(i);
+                            }
+                        }
+                    }
+                    Sweep::Leave(r) => {
+                        assert_eq!(r.start, left, "Leave ranges are consecutive");
+                        left = r.end;
+                        got[r.clone()].copy_from_slice(&acc[r]);
+                    }
+                });
+                assert_eq!(left, own.end, "every own particle left");
+            }
+            assert_eq!(next, slabs);
+            assert!(
+                got.iter()
+                    .zip(&reference)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{count} parts changed the order of summation"
+            );
+        }
+        assert_eq!(SlabSchedule::new(len, &self::spans(len), 8).parts(2), None);
     }
 
     #[test]

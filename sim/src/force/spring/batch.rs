@@ -43,6 +43,7 @@ use super::DampedSpring;
 use crate::force::ForceContext;
 use crate::parallel::{self, Par, SlabSchedule, Sweep};
 use crate::Vec3;
+use std::ops::Range;
 
 /// A stretch of `len` springs with `a = a0 + k`, `b = b0 + k` and the same
 /// constants.
@@ -86,8 +87,9 @@ pub struct SpringCache {
     runs: Vec<Run>,
     /// Positions, velocities and force accumulators as structure of arrays:
     /// `[x, y, z, vx, vy, vz, fx, fy, fz]`, one buffer (see
-    /// [`soa_arrays`]).
-    soa: Vec<f64>,
+    /// [`soa_arrays`]) per part of the particles being swept at once (or one
+    /// for the whole system).
+    soa: Vec<Vec<f64>>,
     batched: bool,
     /// Which pieces (batched) or springs (scalar) run together on one
     /// thread, for the particle count the schedule was built for.
@@ -273,20 +275,35 @@ fn soa_arrays(buf: &mut Vec<f64>, n: usize) -> [&mut [f64]; 9] {
 
 /// The whole batched evaluation: transpose (and zero the SoA
 /// accumulators), every piece on the thread schedule, add back into `f`.
-/// On one thread, [`sweep`] does the same work in one pass.
+///
+/// Without pieces wider than a slab (a grid's springs) the particles are
+/// cut into one part per thread, each swept in one pass on its own window of
+/// coordinate arrays ([`sweep`], [`SlabSchedule::sweep_part`]); the result
+/// is the same bits for any number of parts. With wide pieces the passes
+/// run one after the other over the whole system (on one thread, also in
+/// one sweep).
 fn evaluate(
     par: Par,
     isa: Isa,
     runs: &[Run],
     schedule: &SlabSchedule,
     ctx: &ForceContext,
-    buf: &mut Vec<f64>,
+    windows: &mut Vec<Vec<f64>>,
     f: &mut [Vec3],
 ) {
     let n = ctx.x.len();
     let par = par.at_least(n, 2 * BLOCK);
+    if let Some(parts) = schedule.parts(par.threads()) {
+        windows.resize_with(parts.len(), Vec::new);
+        let job = |part: Range<usize>, buf: &mut Vec<f64>, f: &mut [Vec3]| {
+            sweep(isa, runs, schedule, ctx, Some(part), buf, f)
+        };
+        return sweep_parts(par, schedule, &parts, windows, f, &job);
+    }
+    windows.resize_with(1, Vec::new);
+    let buf = &mut windows[0];
     if !par.is_parallel() {
-        return sweep(isa, runs, schedule, ctx, buf, f);
+        return sweep(isa, runs, schedule, ctx, None, buf, f);
     }
     let mut soa = soa_arrays(buf, n);
     {
@@ -315,16 +332,42 @@ fn evaluate(
     });
 }
 
-/// Slabs of particles the one-thread sweep keeps as coordinate arrays.
+/// Run `job(part, window, f)` for every part at once (when `par` is), each
+/// with its own window buffer and the forces of its own particles.
+fn sweep_parts(
+    par: Par,
+    schedule: &SlabSchedule,
+    parts: &[Range<usize>],
+    windows: &mut [Vec<f64>],
+    f: &mut [Vec3],
+    job: &(impl Fn(Range<usize>, &mut Vec<f64>, &mut [Vec3]) + Sync),
+) {
+    if let ([part], [buf]) = (parts, &mut *windows) {
+        return job(part.clone(), buf, f);
+    }
+    let mid = parts.len() / 2;
+    let base = schedule.part_particles(&parts[0]).start;
+    let cut = schedule.part_particles(&parts[mid]).start - base;
+    let (fl, fr) = f.split_at_mut(cut);
+    let (wl, wr) = windows.split_at_mut(mid);
+    parallel::join(
+        par,
+        || sweep_parts(par, schedule, &parts[..mid], wl, fl, job),
+        || sweep_parts(par, schedule, &parts[mid..], wr, fr, job),
+    );
+}
+
+/// Slabs of particles a sweep keeps as coordinate arrays.
 const WINDOW_SLABS: usize = 8;
 
-/// The batched evaluation on one thread, in one pass
-/// ([`SlabSchedule::sweep`]): each block of particles is transposed just
-/// before the first piece that reads it and added back right after the last
-/// piece that writes it, so a large system streams through the cache once
-/// instead of three times. The pieces run in an order that gives every
-/// accumulator its terms in the same order as the parallel schedule, so
-/// both compute the same bits.
+/// The batched evaluation of one part of the particles (`Some(slabs)`, see
+/// [`SlabSchedule::sweep_part`]; `f` holds that part's forces) or of all of
+/// them (`None`), on the calling thread, in one pass: each block of
+/// particles is transposed just before the first piece that reads it and
+/// added back right after the last piece that writes it, so a large system
+/// streams through the cache once instead of three times. The pieces run
+/// in an order that gives every accumulator its terms in the same order as
+/// the parallel schedule, so both compute the same bits.
 ///
 /// The coordinate arrays hold only a window of [`WINDOW_SLABS`] slabs,
 /// from particle `origin` on: when the next block does not fit, the live
@@ -338,6 +381,7 @@ fn sweep(
     runs: &[Run],
     schedule: &SlabSchedule,
     ctx: &ForceContext,
+    part: Option<Range<usize>>,
     buf: &mut Vec<f64>,
     f: &mut [Vec3],
 ) {
@@ -347,37 +391,52 @@ fn sweep(
     } else {
         n
     };
+    let f_base = part
+        .as_ref()
+        .map_or(0, |p| schedule.part_particles(p).start);
     let mut soa = soa_arrays(buf, cap);
-    let (mut origin, mut left) = (0, 0);
-    schedule.sweep(|stage| match stage {
+    // The window starts at the first particle entered.
+    let (mut origin, mut left) = (None::<usize>, 0);
+    let stage = |stage: Sweep| match stage {
         Sweep::Enter(r) => {
-            if r.end - origin > cap {
+            let mut at = *origin.get_or_insert_with(|| {
+                left = r.start;
+                r.start
+            });
+            if r.end - at > cap {
                 for array in soa.iter_mut() {
-                    array.copy_within(left - origin..r.start - origin, 0);
+                    array.copy_within(left - at..r.start - at, 0);
                 }
-                origin = left;
+                at = left;
+                origin = Some(at);
             }
-            let w = r.start - origin..r.end - origin;
+            let w = r.start - at..r.end - at;
             let bufs = soa.each_mut().map(|b| &mut b[w.clone()]);
             transpose_block(isa, &ctx.x[r.clone()], &ctx.v[r], bufs);
         }
         Sweep::Items(items) => {
+            let at = origin.expect("entered before items");
             let [px, py, pz, vx, vy, vz, fx, fy, fz] = soa.each_mut();
             let state = State {
                 x: [px, py, pz].map(|a| &**a),
                 v: [vx, vy, vz].map(|a| &**a),
-                origin,
+                origin: at,
             };
             let out = [&mut fx[..cap], &mut fy[..cap], &mut fz[..cap]];
-            tile(isa, runs, items, &state, origin, out);
+            tile(isa, runs, items, &state, at, out);
         }
         Sweep::Leave(r) => {
-            let w = r.start - origin..r.end - origin;
+            let at = origin.expect("entered before leaving");
+            let w = r.start - at..r.end - at;
             let acc = [6, 7, 8].map(|c| &soa[c][w.clone()]);
-            add_back_block(isa, &mut f[r.clone()], acc);
+            add_back_block(isa, &mut f[r.start - f_base..r.end - f_base], acc);
             left = r.end;
         }
-    });
+    };
+    match part {
+        Some(slabs) => schedule.sweep_part(slabs, stage),
+        None => schedule.sweep(stage),
+    }
 }
 
 /// Positions and velocities of a block of particles into the first six
