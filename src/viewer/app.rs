@@ -74,6 +74,11 @@ pub struct ViewerApp {
     pub(crate) fit_pending: bool,
     /// The view rectangle of the last frame (for tests and camera fitting).
     pub(crate) view_rect: Option<egui::Rect>,
+    /// Whether the host clears the frame to [`BACKGROUND`](super::draw::BACKGROUND)
+    /// (the window does), so that the scene view needs no background
+    /// rectangle: under software rendering a full-window quad costs
+    /// several milliseconds a frame.
+    pub(crate) host_clears_background: bool,
 }
 
 impl ViewerApp {
@@ -105,6 +110,7 @@ impl ViewerApp {
             gesture: None,
             fit_pending: true,
             view_rect: None,
+            host_clears_background: false,
         })
     }
 

@@ -15,6 +15,8 @@ use super::tools::{Hit, Tool};
 use crate::sim::Vec3;
 use egui::{Color32, Painter, Pos2, Rect, Shape, Stroke};
 
+/// The scene view's background colour (the window's clear colour).
+pub const BACKGROUND: Color32 = Color32::from_gray(248);
 const PARTICLE: Color32 = Color32::from_rgb(70, 130, 220);
 const FIXED: Color32 = Color32::from_rgb(40, 40, 40);
 const MOTOR: Color32 = Color32::from_rgb(235, 140, 30);
@@ -54,7 +56,9 @@ fn push_segment(mesh: &mut egui::Mesh, a: Pos2, b: Pos2, width: f32, color: Colo
 impl ViewerApp {
     /// Paint the scene into `rect`.
     pub(crate) fn paint(&self, painter: &Painter, rect: Rect) {
-        painter.rect_filled(rect, 0.0, Color32::from_gray(248));
+        if !self.host_clears_background {
+            painter.rect_filled(rect, 0.0, BACKGROUND);
+        }
         if !self.camera.is_orbit() {
             self.paint_grid(painter, rect);
         }

@@ -22,6 +22,10 @@ struct Window {
 }
 
 impl eframe::App for Window {
+    fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
+        super::draw::BACKGROUND.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let Some(t) = &mut self.timing else {
             self.app.ui(ui);
@@ -40,15 +44,20 @@ impl eframe::App for Window {
 /// Open the viewer window on the scene file `scene` (an empty scene when
 /// `None`) and run until it is closed.
 pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
-    let app = match scene {
+    let mut app = match scene {
         Some(path) => ViewerApp::open(path)?,
         None => ViewerApp::empty(),
     };
+    app.host_clears_background = true;
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("phasespace viewer")
             .with_inner_size([1200.0, 800.0]),
         renderer: eframe::Renderer::Glow,
+        // egui's dithering adds a noise function to every fragment: under
+        // software rendering ~15 % of the rasterisation of cloth-32, for
+        // no visible difference in a scene of flat colours.
+        dithering: false,
         ..Default::default()
     };
     eframe::run_native(
