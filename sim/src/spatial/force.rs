@@ -34,7 +34,7 @@
 use super::brute::{for_each_pair_brute, PairFinder};
 use super::grid::{check_cutoff, Slab, SpatialGrid};
 use super::pair::{Pair, PairJacobian, PairLaw};
-use super::threads::{self, PARALLEL_MIN};
+use super::threads::{self, BLOCK, PARALLEL_MIN};
 use crate::force::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
 use crate::parallel::{self, Par};
 use crate::{error, SimError, Vec3};
@@ -170,13 +170,19 @@ impl<L: PairLaw> PairForce<L> {
         grid.rebuild(par, ctx.x, self.subset(), self.cutoff());
         let n = grid.order.len();
         let read_v = self.reads_velocity();
+        let order = &grid.order;
+        acc.resize(n, Vec3::zeros());
         if read_v {
             vel.resize(n, Vec3::zeros());
-            let order = &grid.order;
-            threads::map_into(par, vel, |k| ctx.v[order[k] as usize]);
+            parallel::for_chunks(par, [&mut vel[..], &mut acc[..]], BLOCK, &|base, [v, a]| {
+                for (k, vk) in v.iter_mut().enumerate() {
+                    *vk = ctx.v[order[base + k] as usize];
+                }
+                a.fill(Vec3::zeros());
+            });
+        } else {
+            threads::map_into(par, acc, |_| Vec3::zeros());
         }
-        acc.clear();
-        acc.resize(n, Vec3::zeros());
 
         let grid = &*grid;
         let vel = &vel[..];
@@ -213,8 +219,23 @@ impl<L: PairLaw> PairForce<L> {
             let count = grid.slabs.len().saturating_sub(phase).div_ceil(2);
             run_phase(par, &grid.slabs, phase, 0, count, acc, 0, &kernel);
         }
-        for (k, fk) in acc.iter().enumerate() {
-            f[grid.order[k] as usize] += fk;
+        let acc = &acc[..];
+        if self.subset().is_none() {
+            // `order` is a permutation of the particles: each force is
+            // written by one task.
+            let out = threads::Scatter::new(f);
+            threads::for_blocks(par, n, BLOCK, &|_, range| {
+                for k in range {
+                    // SAFETY: `order` holds every particle exactly once
+                    // (the sorted items of `0..n`), so no two tasks touch
+                    // one element.
+                    unsafe { out.update(order[k] as usize, |fk| fk + acc[k]) };
+                }
+            });
+        } else {
+            for (k, fk) in acc.iter().enumerate() {
+                f[order[k] as usize] += fk;
+            }
         }
     }
 }

@@ -32,9 +32,9 @@
 //! outlier would make it astronomically large). Each particle's cell
 //! coordinates, relative to the bounding box's lower corner, are packed
 //! into a key (major axis first), and the particles are sorted by key with
-//! a stable least-significant-digit radix sort (11-bit digits), so that
+//! a stable least-significant-digit radix sort (digits of at most 11 bits), so that
 //! ties — particles of one cell — stay in index order. A scene at bounded
-//! density needs `⌈bits/11⌉` passes, usually 2 or 3: `O(n)`. When the
+//! density needs `⌈bits/11⌉` passes, usually 1 to 3: `O(n)`. When the
 //! three coordinate ranges do not fit into 64 bits together (far outliers),
 //! the sort takes one round per axis, still linear. The major axis is the
 //! one with the largest extent in cells.
@@ -57,25 +57,40 @@
 //!
 //! # Slabs: deterministic parallel accumulation
 //!
-//! A cell's pairs touch particles of its own layer (major coordinate `M`)
-//! and of layer `M + 1`. The layers are grouped into slabs of about
-//! [`SLAB_PARTICLES`] particles; slab `k` writes only to sorted particles in
-//! `[start(k), start(k + 2))`. The slabs at even positions therefore write to
-//! disjoint ranges and run in parallel, then those at odd positions: each
-//! accumulator receives its terms in the same order whatever the number of
-//! threads, and the slab layout depends only on the positions.
+//! A cell's pairs touch particles of its own layer (major coordinate `M`) and
+//! of layer `M + 1`. The layers are grouped into slabs of about
+//! [`SLAB_PARTICLES`] particles; slab `k` writes only to sorted particles from
+//! its own first one to the end of the layer after its last (when that layer is
+//! adjacent), within `[start(k), start(k + 2))`. The slabs at even positions
+//! therefore write to disjoint ranges and run in parallel, then those at odd
+//! positions: each accumulator receives its terms in the same order whatever
+//! the number of threads, and the slab layout depends only on the positions.
+//!
+//! # Parallel build
+//!
+//! Every pass of the build runs over fixed blocks of particles or cells,
+//! in parallel under a parallel [`Par`]: cells and keys are maps; the
+//! bounding box is an integer reduction; each radix pass counts digits
+//! per block, turns the counts into per-block offsets (digit-major, so the
+//! sort stays stable) and scatters the blocks at once; the cells are found
+//! by counting the runs that start in each block, then writing them at the
+//! blocks' offsets; neighbour links are found per block of cells, whose
+//! row cursors start with a binary search. Each pass's output is unique
+//! (a stable sort has one result), so the blocks and the threads change
+//! nothing: the grid is the same whatever the number of threads. Only the
+//! slab cut, a walk over the layers, is sequential.
 //!
 //! # Cost
 //!
-//! Building is `O(n)`: cells (3 divisions per particle), key packing, 2–3
-//! radix passes, one pass over the cells. Visiting is `O(n ρ h³)`
+//! Building is `O(n)`: cells (3 divisions per particle), key packing, 1–3
+//! radix passes of equal digits of at most 11 bits, a pass over the cells. Visiting is `O(n ρ h³)`
 //! candidate tests at number density `ρ`; a crowded cell of `m` particles
 //! costs `m²/2` tests, as it must when all of them interact. Buffers are
 //! kept between builds: after the first evaluation of a scene, a rebuild
 //! allocates nothing unless the particle or cell count grows.
 
 use super::threads;
-use crate::parallel::Par;
+use crate::parallel::{self, Par};
 use crate::{SimError, Vec3};
 
 /// Target number of particles per slab (see the module docs). Slabs end at
@@ -159,6 +174,12 @@ pub struct SpatialGrid {
     coords: Vec<[i64; 3]>,
     items: Vec<Item>,
     spare: Vec<Item>,
+    /// Per-block digit counts of the sort, then the blocks' offsets.
+    hist: Vec<u32>,
+    /// Per-block counts of cells, then the blocks' first cells.
+    block_cells: Vec<u32>,
+    /// First sorted particle of each cell, and `n` at the end.
+    starts: Vec<u32>,
     /// Sorted position → particle index in the system.
     pub(crate) order: Vec<u32>,
     /// Positions in sorted order.
@@ -268,9 +289,9 @@ impl SpatialGrid {
         }
     }
 
-    /// Rebuild for `x` (all particles, or `subset`), splitting the
-    /// particle-wise passes over threads when `par` is parallel. Inputs are
-    /// valid.
+    /// Rebuild for `x` (all particles, or `subset`), splitting every pass
+    /// over threads when `par` is parallel (the result is the same either
+    /// way: each pass's output is unique). Inputs are valid.
     pub(crate) fn rebuild(&mut self, par: Par, x: &[Vec3], subset: Option<&[usize]>, cutoff: f64) {
         self.cutoff = cutoff;
         self.h2 = cutoff * cutoff;
@@ -287,55 +308,73 @@ impl SpatialGrid {
                 cell_coord(p.z, cutoff),
             ]
         });
-        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
-        for c in &self.coords {
-            for a in 0..3 {
-                lo[a] = lo[a].min(c[a]);
-                hi[a] = hi[a].max(c[a]);
-            }
-        }
-        let extent = |a: usize| {
-            if n == 0 {
-                0
-            } else {
-                hi[a].wrapping_sub(lo[a]) as u64
-            }
-        };
+        let coords = &self.coords;
+        let (lo, hi) = threads::reduce_blocks(
+            par,
+            n,
+            threads::BLOCK,
+            &|r| {
+                let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+                for c in &coords[r] {
+                    for a in 0..3 {
+                        lo[a] = lo[a].min(c[a]);
+                        hi[a] = hi[a].max(c[a]);
+                    }
+                }
+                (lo, hi)
+            },
+            &|(l0, h0), (l1, h1)| {
+                (
+                    std::array::from_fn(|a| l0[a].min(l1[a])),
+                    std::array::from_fn(|a| h0[a].max(h1[a])),
+                )
+            },
+        )
+        .unwrap_or(([0; 3], [0; 3]));
+        let extent = |a: usize| hi[a].wrapping_sub(lo[a]) as u64;
         let bits = |a: usize| 64 - extent(a).leading_zeros();
         // Major axis: the largest extent; then the middle one.
         let mut axes = [0usize, 1, 2];
         axes.sort_by_key(|&a| (extent(a), a));
         let [minor, middle, major] = axes;
         let (b0, b1, b2) = (bits(minor), bits(middle), bits(major));
-        let coords = &self.coords;
-        let rel = move |k: usize, a: usize| coords[k][a].wrapping_sub(lo[a]) as u64;
+        let rel = move |c: &[i64; 3], a: usize| c[a].wrapping_sub(lo[a]) as u64;
 
         // Sort by cell key (stable: a cell's particles stay in index order).
         self.items.resize(n, Item::default());
         let mut passes = 0;
-        if b0 + b1 + b2 <= 64 {
-            let shl = |v: u64, s: u32| v.checked_shl(s).unwrap_or(0);
-            threads::map_into(par, &mut self.items, |k| Item {
-                key: shl(rel(k, major), b0 + b1) | shl(rel(k, middle), b0) | rel(k, minor),
-                idx: k as u32,
+        let packed = b0 + b1 + b2 <= 64;
+        if packed {
+            threads::map_into(par, &mut self.items, |k| {
+                let c = &coords[k];
+                Item {
+                    key: shl(rel(c, major), b0 + b1) | shl(rel(c, middle), b0) | rel(c, minor),
+                    idx: k as u32,
+                }
             });
-            passes += radix_sort(&mut self.items, &mut self.spare, b0 + b1 + b2);
+            passes += radix_sort(
+                par,
+                &mut self.items,
+                &mut self.spare,
+                &mut self.hist,
+                b0 + b1 + b2,
+            );
         } else {
             for (round, (axis, b)) in [(minor, b0), (middle, b1), (major, b2)]
                 .into_iter()
                 .enumerate()
             {
-                if round == 0 {
-                    threads::map_into(par, &mut self.items, |k| Item {
-                        key: rel(k, axis),
-                        idx: k as u32,
-                    });
-                } else {
-                    for item in &mut self.items {
-                        item.key = rel(item.idx as usize, axis);
+                let first = round == 0;
+                parallel::for_chunks(par, [&mut self.items[..]], threads::BLOCK, &|base, [it]| {
+                    for (k, item) in it.iter_mut().enumerate() {
+                        let idx = if first { (base + k) as u32 } else { item.idx };
+                        *item = Item {
+                            key: rel(&coords[idx as usize], axis),
+                            idx,
+                        };
                     }
-                }
-                passes += radix_sort(&mut self.items, &mut self.spare, b);
+                });
+                passes += radix_sort(par, &mut self.items, &mut self.spare, &mut self.hist, b);
             }
         }
 
@@ -349,33 +388,39 @@ impl SpatialGrid {
         self.pos.resize(n, Vec3::zeros());
         threads::map_into(par, &mut self.pos, |k| x[order[k] as usize]);
 
-        // Cells: runs of equal coordinates.
-        self.keys.clear();
-        self.cells.clear();
-        let permuted = |c: &[i64; 3]| [c[minor], c[middle], c[major]];
-        for (k, item) in self.items.iter().enumerate() {
-            let key = permuted(&self.coords[item.idx as usize]);
-            if self.keys.last() != Some(&key) {
-                self.keys.push(key);
-                self.cells.push(Cell {
-                    start: k as u32,
-                    ..Cell::default()
-                });
+        // Cells: runs of equal coordinates, as (minor, middle, major).
+        let (m0, m1) = (mask(b0), mask(b1));
+        let cell_of = |it: &Item| -> [i64; 3] {
+            if packed {
+                let v = it.key;
+                [
+                    lo[minor].wrapping_add((v & m0) as i64),
+                    lo[middle].wrapping_add((shr(v, b0) & m1) as i64),
+                    lo[major].wrapping_add(shr(v, b0 + b1) as i64),
+                ]
+            } else {
+                let c = &coords[it.idx as usize];
+                [c[minor], c[middle], c[major]]
             }
-            if let Some(cell) = self.cells.last_mut() {
-                cell.end = k as u32 + 1;
-            }
-        }
-        self.link_neighbours();
+        };
+        find_cells(
+            par,
+            &self.items,
+            &cell_of,
+            &mut self.block_cells,
+            &mut self.starts,
+            &mut self.keys,
+        );
+        self.link_neighbours(par);
         self.cut_slabs();
 
         self.stats = GridStats {
             particles: n,
             cells: self.cells.len(),
             max_occupancy: self
-                .cells
-                .iter()
-                .map(|c| (c.end - c.start) as usize)
+                .starts
+                .windows(2)
+                .map(|w| (w[1] - w[0]) as usize)
                 .max()
                 .unwrap_or(0),
             slabs: self.slabs.len(),
@@ -383,93 +428,175 @@ impl SpatialGrid {
         };
     }
 
-    /// Find each cell's forward neighbours (module docs, "half shell").
-    fn link_neighbours(&mut self) {
+    /// Find each cell's forward neighbours (module docs, "half shell"), in
+    /// parallel blocks of cells; each block starts its row cursors with a
+    /// binary search.
+    fn link_neighbours(&mut self, par: Par) {
         const ROWS: [(i64, i64); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
-        let keys = &self.keys;
+        let (keys, starts) = (&self.keys[..], &self.starts[..]);
         let count = keys.len();
-        let mut cursor = [0usize; 4];
-        for ci in 0..count {
-            let [m0, m1, m2] = keys[ci];
-            let cell_end = self.cells[ci].end;
-            let next_in_row = ci + 1 < count && {
-                let [n0, n1, n2] = keys[ci + 1];
-                n1 == m1 && n2 == m2 && m0.checked_add(1) == Some(n0)
-            };
-            let tail = if next_in_row {
-                self.cells[ci + 1].end
-            } else {
-                cell_end
-            };
-            let mut rows = [Span::default(); 4];
-            for (r, &(d1, d2)) in ROWS.iter().enumerate() {
-                let (Some(r1), Some(r2)) = (m1.checked_add(d1), m2.checked_add(d2)) else {
-                    continue;
+        self.cells.resize(count, Cell::default());
+        let block = block_len(count);
+        parallel::for_chunks(par, [&mut self.cells[..]], block, &|base, [out]| {
+            let mut cursor = [None::<usize>; 4];
+            for (k, cell) in out.iter_mut().enumerate() {
+                let ci = base + k;
+                let [m0, m1, m2] = keys[ci];
+                let end = starts[ci + 1];
+                let next_in_row = ci + 1 < count && {
+                    let [n0, n1, n2] = keys[ci + 1];
+                    n1 == m1 && n2 == m2 && m0.checked_add(1) == Some(n0)
                 };
-                let first = [m0.saturating_sub(1), r1, r2];
-                let last = [m0.saturating_add(1), r1, r2];
-                let c = &mut cursor[r];
-                while *c < count && key_less(&keys[*c], &first) {
-                    *c += 1;
-                }
-                let mut end = *c;
-                while end < count && !key_less(&last, &keys[end]) {
-                    end += 1;
-                }
-                if end > *c {
-                    rows[r] = Span {
-                        lo: self.cells[*c].start,
-                        hi: self.cells[end - 1].end,
+                let mut rows = [Span::default(); 4];
+                for (r, &(d1, d2)) in ROWS.iter().enumerate() {
+                    let (Some(r1), Some(r2)) = (m1.checked_add(d1), m2.checked_add(d2)) else {
+                        continue;
                     };
+                    let first = [m0.saturating_sub(1), r1, r2];
+                    let last = [m0.saturating_add(1), r1, r2];
+                    let c = cursor[r]
+                        .get_or_insert_with(|| keys.partition_point(|k| key_less(k, &first)));
+                    while *c < count && key_less(&keys[*c], &first) {
+                        *c += 1;
+                    }
+                    let mut stop = *c;
+                    while stop < count && !key_less(&last, &keys[stop]) {
+                        stop += 1;
+                    }
+                    if stop > *c {
+                        rows[r] = Span {
+                            lo: starts[*c],
+                            hi: starts[stop],
+                        };
+                    }
                 }
+                *cell = Cell {
+                    start: starts[ci],
+                    end,
+                    tail: if next_in_row { starts[ci + 2] } else { end },
+                    rows,
+                };
             }
-            let cell = &mut self.cells[ci];
-            cell.tail = tail;
-            cell.rows = rows;
-        }
+        });
     }
 
     /// Group the layers into slabs of about [`SLAB_PARTICLES`] particles.
+    /// A slab's pairs write to its own layers and to the next layer (rows
+    /// at major offset `+1`), so its write range ends where that layer
+    /// ends, when it is adjacent.
     fn cut_slabs(&mut self) {
         self.slabs.clear();
-        let mut first = 0usize;
-        while first < self.cells.len() {
-            let start = self.cells[first].start;
-            let mut last = first;
-            loop {
-                // Take the whole layer of cell `last`.
-                let layer = self.keys[last][2];
-                while last + 1 < self.cells.len() && self.keys[last + 1][2] == layer {
-                    last += 1;
-                }
-                let filled = (self.cells[last].end - start) as usize >= SLAB_PARTICLES;
-                if filled || last + 1 == self.cells.len() {
-                    break;
-                }
-                last += 1;
+        let (keys, starts) = (&self.keys, &self.starts);
+        let count = keys.len();
+        // One past the last cell of the layer of cell `c`.
+        let layer_end = |mut c: usize| {
+            let layer = keys[c][2];
+            while c + 1 < count && keys[c + 1][2] == layer {
+                c += 1;
             }
-            let write_hi = self.cells[first..=last]
-                .iter()
-                .flat_map(|c| c.rows.iter().map(|r| r.hi).chain([c.tail]))
-                .max()
-                .unwrap_or(start);
+            c + 1
+        };
+        let mut first = 0usize;
+        while first < count {
+            let start = starts[first];
+            let mut end = layer_end(first);
+            while end < count && starts[end] - start < SLAB_PARTICLES as u32 {
+                end = layer_end(end);
+            }
+            let last_layer = keys[end - 1][2];
+            let write_hi = if end < count && last_layer.checked_add(1) == Some(keys[end][2]) {
+                starts[layer_end(end)]
+            } else {
+                starts[end]
+            };
             self.slabs.push(Slab {
                 cells: Span {
                     lo: first as u32,
-                    hi: last as u32 + 1,
+                    hi: end as u32,
                 },
                 write: Span {
                     lo: start,
                     hi: write_hi,
                 },
             });
-            first = last + 1;
+            first = end;
         }
         debug_assert!(self
             .slabs
             .windows(3)
             .all(|w| w[0].write.hi <= w[2].write.lo));
     }
+}
+
+/// The cells of the sorted items: `starts` (each cell's first sorted
+/// particle, then `n`) and `keys` (the cells' permuted coordinates),
+/// block by block: count the cells starting in each block, then write
+/// them at the blocks' offsets.
+fn find_cells(
+    par: Par,
+    items: &[Item],
+    cell_of: &(impl Fn(&Item) -> [i64; 3] + Sync),
+    block_cells: &mut Vec<u32>,
+    starts: &mut Vec<u32>,
+    keys: &mut Vec<[i64; 3]>,
+) {
+    let n = items.len();
+    let block = block_len(n);
+    let blocks = n.div_ceil(block);
+    let opens_cell = |k: usize| k == 0 || cell_of(&items[k]) != cell_of(&items[k - 1]);
+    let range = |b: usize| b * block..((b + 1) * block).min(n);
+    block_cells.resize(blocks + 1, 0);
+    threads::map_blocks(par, &mut block_cells[..blocks], 1, |b| {
+        range(b).filter(|&k| opens_cell(k)).count() as u32
+    });
+    let mut sum = 0;
+    for c in &mut block_cells[..blocks] {
+        let here = *c;
+        *c = sum;
+        sum += here;
+    }
+    block_cells[blocks] = sum;
+    let count = sum as usize;
+    starts.resize(count + 1, 0);
+    keys.resize(count, [0; 3]);
+    threads::for_ranges(
+        par,
+        block_cells,
+        &mut starts[..count],
+        &mut keys[..],
+        &|b, starts, keys| {
+            for (c, k) in range(b).filter(|&k| opens_cell(k)).enumerate() {
+                starts[c] = k as u32;
+                keys[c] = cell_of(&items[k]);
+            }
+        },
+    );
+    starts[count] = n as u32;
+}
+
+/// Items per block of the parallel passes over `n` items: about 16
+/// blocks, at least 512 items each (the partition does not change any
+/// result).
+fn block_len(n: usize) -> usize {
+    n.div_ceil(16).clamp(512, 1 << 16)
+}
+
+/// `v << s`, 0 when `s ≥ 64`.
+#[inline]
+fn shl(v: u64, s: u32) -> u64 {
+    v.checked_shl(s).unwrap_or(0)
+}
+
+/// `v >> s`, 0 when `s ≥ 64`.
+#[inline]
+fn shr(v: u64, s: u32) -> u64 {
+    v.checked_shr(s).unwrap_or(0)
+}
+
+/// The low `bits` bits set.
+#[inline]
+fn mask(bits: u32) -> u64 {
+    shl(1, bits).wrapping_sub(1)
 }
 
 /// Lexicographic order of permuted cell keys, major axis first.
@@ -488,7 +615,9 @@ pub(crate) fn cell_coord(x: f64, h: f64) -> i64 {
         // Huge or infinite: saturating conversion (NaN becomes 0).
         return q as i64;
     }
-    let mut k = q.floor();
+    // ⌊q⌋ without a libm call: truncation is exact below 2⁵².
+    let t = q as i64 as f64;
+    let mut k = if t > q { t - 1.0 } else { t };
     // `q − k` is exact; |q − x/h| ≤ ½ ulp(q), far below the slack.
     let frac = q - k;
     let slack = (q.abs() + 1.0) * SLACK;
@@ -504,38 +633,71 @@ pub(crate) fn cell_coord(x: f64, h: f64) -> i64 {
 }
 
 /// Stable LSD radix sort of `items` by the low `bits` bits of their keys;
-/// returns the number of passes.
-fn radix_sort(items: &mut Vec<Item>, spare: &mut Vec<Item>, bits: u32) -> u32 {
-    const RADIX: usize = 1 << DIGIT;
+/// returns the number of passes. `⌈bits/11⌉` passes of equal digits of at
+/// most 11 bits; each pass counts digits per block of items, turns the
+/// counts into each block's offsets (digit-major, so equal digits keep the
+/// items' order), and scatters the blocks in parallel. A stable sort's
+/// output is unique, so the blocks and threads do not change it.
+fn radix_sort(
+    par: Par,
+    items: &mut Vec<Item>,
+    spare: &mut Vec<Item>,
+    hist: &mut Vec<u32>,
+    bits: u32,
+) -> u32 {
+    let n = items.len();
+    if bits == 0 || n < 2 {
+        return 0;
+    }
+    let rounds = bits.div_ceil(DIGIT);
+    let digit = bits.div_ceil(rounds);
+    let radix = 1usize << digit;
+    let block = block_len(n);
+    let blocks = n.div_ceil(block);
+    hist.resize(blocks * radix, 0);
+    spare.resize(n, Item::default());
     let mut passes = 0;
     let mut shift = 0;
-    let mut count = [0u32; RADIX];
-    spare.resize(items.len(), Item::default());
     while shift < bits {
-        count.fill(0);
-        let digit = |it: &Item| ((it.key >> shift) as usize) & (RADIX - 1);
-        for it in items.iter() {
-            count[digit(it)] += 1;
+        let mask = radix as u64 - 1;
+        let digit_of = |it: &Item| ((it.key >> shift) & mask) as usize;
+        let src = &items[..];
+        let range = |b: usize| b * block..((b + 1) * block).min(n);
+        parallel::for_chunks(par, [&mut hist[..]], radix, &|base, [h]| {
+            h.fill(0);
+            for it in &src[range(base / radix)] {
+                h[digit_of(it)] += 1;
+            }
+        });
+        // Offsets, digit-major then block; a digit shared by every key
+        // needs no pass.
+        let mut sum = 0u32;
+        let mut shared = false;
+        for d in 0..radix {
+            let before = sum;
+            for b in 0..blocks {
+                let c = &mut hist[b * radix + d];
+                let here = *c;
+                *c = sum;
+                sum += here;
+            }
+            shared |= (sum - before) as usize == n;
         }
-        // A digit shared by every key needs no pass.
-        if count.iter().any(|&c| c as usize == items.len()) {
-            shift += DIGIT;
-            continue;
+        if !shared {
+            let out = threads::Scatter::new(&mut spare[..]);
+            parallel::for_chunks(par, [&mut hist[..]], radix, &|base, [h]| {
+                for it in &src[range(base / radix)] {
+                    let d = digit_of(it);
+                    // SAFETY: the offsets partition `0..n` (exclusive sums
+                    // of the counts): each destination is written once.
+                    unsafe { out.write(h[d] as usize, *it) };
+                    h[d] += 1;
+                }
+            });
+            std::mem::swap(items, spare);
+            passes += 1;
         }
-        let mut sum = 0;
-        for c in count.iter_mut() {
-            let here = *c;
-            *c = sum;
-            sum += here;
-        }
-        for it in items.iter() {
-            let d = digit(it);
-            spare[count[d] as usize] = *it;
-            count[d] += 1;
-        }
-        std::mem::swap(items, spare);
-        passes += 1;
-        shift += DIGIT;
+        shift += digit;
     }
     passes
 }
@@ -606,10 +768,62 @@ mod tests {
             })
             .collect();
         let mut spare = Vec::new();
-        radix_sort(&mut items, &mut spare, 24);
+        radix_sort(Par::SEQUENTIAL, &mut items, &mut spare, &mut Vec::new(), 24);
         assert!(items
             .windows(2)
             .all(|w| (w[0].key, w[0].idx) < (w[1].key, w[1].idx)));
+    }
+
+    /// A cloud of `n` points: a dense cluster, a sparse halo, and (when
+    /// `outlier`) one point so far away that the keys do not pack.
+    fn cloud(n: usize, outlier: bool) -> Vec<Vec3> {
+        let mut rng = crate::spatial::scene::XorShift64Star::new(11);
+        let mut x: Vec<Vec3> = (0..n)
+            .map(|i| {
+                let s = if i % 3 == 0 { 0.05 } else { 1.0 };
+                Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * s
+            })
+            .collect();
+        if outlier {
+            x[n / 2] = Vec3::new(1e300, -3.0, 0.5);
+        }
+        x
+    }
+
+    #[test]
+    fn a_reused_grid_equals_a_fresh_one() {
+        // Buffers left over from a bigger build must not leak into a smaller one.
+        let mut reused = SpatialGrid::new();
+        for (n, outlier) in [(9000, false), (700, false), (5000, true), (300, false)] {
+            let x = cloud(n, outlier);
+            reused.build(&x, 0.04).unwrap();
+            let mut fresh = SpatialGrid::new();
+            fresh.build(&x, 0.04).unwrap();
+            assert_eq!(reused.order, fresh.order, "n = {n}");
+            assert_eq!(reused.pairs(), fresh.pairs(), "n = {n}");
+            assert_eq!(reused.stats(), fresh.stats(), "n = {n}");
+        }
+    }
+
+    #[cfg(feature = "parallel")]
+    #[test]
+    fn a_parallel_build_equals_a_sequential_one() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        for outlier in [false, true] {
+            let x = cloud(20_000, outlier);
+            let mut one = SpatialGrid::new();
+            one.rebuild(Par::SEQUENTIAL, &x, None, 0.03);
+            let mut two = SpatialGrid::new();
+            pool.install(|| two.rebuild(Par::new(true), &x, None, 0.03));
+            assert!(one.stats().sort_passes > 0 && one.stats().slabs > 4);
+            assert_eq!(one.order, two.order);
+            assert_eq!(one.starts, two.starts);
+            assert_eq!(one.pairs(), two.pairs());
+            assert_eq!(one.stats(), two.stats());
+        }
     }
 
     fn next_up(x: f64) -> f64 {

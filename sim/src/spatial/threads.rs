@@ -7,7 +7,11 @@
 //!
 //! * maps (`out[k] = g(k)`, [`map_into`]) write each output once, from one
 //!   task ([`parallel::for_chunks`]);
-//! * integer reductions (bounding boxes) are exact, so their order is free;
+//! * integer reductions (bounding boxes, [`reduce_blocks`]) are exact, so
+//!   their order is free;
+//! * scatters through a permutation (a radix sort pass, sorted forces
+//!   added back to their particles, [`Scatter`]) write each element from
+//!   one task, at a place fixed by the data;
 //! * floating-point accumulators are never shared between threads: each is
 //!   owned by one task for a whole phase, and the order in which it
 //!   receives its terms is fixed by the data (the grid's cell order and
@@ -21,6 +25,8 @@
 //! everything runs on the calling thread, with the same results.
 
 use crate::parallel::{self, Par};
+use std::marker::PhantomData;
+use std::ops::Range;
 
 /// Below this many particles a spatial force runs on the calling thread:
 /// the work would not pay for waking other threads. The result is the same.
@@ -47,6 +53,148 @@ pub(crate) fn map_blocks<T: Send>(
 /// `out[k] = g(k)` for every `k`, in parallel blocks of [`BLOCK`].
 pub(crate) fn map_into<T: Send>(par: Par, out: &mut [T], g: impl Fn(usize) -> T + Sync) {
     map_blocks(par, out, BLOCK, g);
+}
+
+/// `body(b, range)` for the blocks `range = b·block .. min((b + 1)·block, len)`
+/// of `0..len`, in parallel when `par` is. The body must not depend on the
+/// order in which blocks run (each writes only what it owns).
+pub(crate) fn for_blocks(
+    par: Par,
+    len: usize,
+    block: usize,
+    body: &(impl Fn(usize, Range<usize>) + Sync),
+) {
+    let block = block.max(1);
+    parallel::all_chunks(par, len, block, &|range| {
+        body(range.start / block, range);
+        true
+    });
+}
+
+/// `combine` over `map(range)` of the blocks of `0..len` (a fixed binary
+/// tree over the blocks), in parallel when `par` is; `None` when `len = 0`.
+/// For exact reductions (integer bounds): any tree gives the same answer.
+pub(crate) fn reduce_blocks<T: Send>(
+    par: Par,
+    len: usize,
+    block: usize,
+    map: &(impl Fn(Range<usize>) -> T + Sync),
+    combine: &(impl Fn(T, T) -> T + Sync),
+) -> Option<T> {
+    fn rec<T: Send>(
+        par: Par,
+        blocks: Range<usize>,
+        block: usize,
+        len: usize,
+        map: &(impl Fn(Range<usize>) -> T + Sync),
+        combine: &(impl Fn(T, T) -> T + Sync),
+    ) -> T {
+        if blocks.len() == 1 {
+            let b = blocks.start;
+            return map(b * block..((b + 1) * block).min(len));
+        }
+        let mid = blocks.start + blocks.len() / 2;
+        let (a, b) = parallel::join(
+            par,
+            || rec(par, blocks.start..mid, block, len, map, combine),
+            || rec(par, mid..blocks.end, block, len, map, combine),
+        );
+        combine(a, b)
+    }
+    let block = block.max(1);
+    (len > 0).then(|| rec(par, 0..len.div_ceil(block), block, len, map, combine))
+}
+
+/// `body(b, a_b, c_b)` for the pieces `a_b = a[bounds[b] − bounds[0] ..
+/// bounds[b + 1] − bounds[0]]` (and alike of `c`) of two arrays cut at the
+/// non-decreasing `bounds`, in parallel when `par` is.
+pub(crate) fn for_ranges<A: Send, C: Send>(
+    par: Par,
+    bounds: &[u32],
+    a: &mut [A],
+    c: &mut [C],
+    body: &(impl Fn(usize, &mut [A], &mut [C]) + Sync),
+) {
+    fn rec<A: Send, C: Send>(
+        par: Par,
+        first: usize,
+        bounds: &[u32],
+        a: &mut [A],
+        c: &mut [C],
+        body: &(impl Fn(usize, &mut [A], &mut [C]) + Sync),
+    ) {
+        match bounds.len() {
+            0 | 1 => {}
+            2 => body(first, a, c),
+            len => {
+                let mid = len / 2;
+                let cut = (bounds[mid] - bounds[0]) as usize;
+                let (a0, a1) = a.split_at_mut(cut);
+                let (c0, c1) = c.split_at_mut(cut);
+                parallel::join(
+                    par,
+                    || rec(par, first, &bounds[..=mid], a0, c0, body),
+                    || rec(par, first + mid, &bounds[mid..], a1, c1, body),
+                );
+            }
+        }
+    }
+    rec(par, 0, bounds, a, c, body);
+}
+
+/// A slice that parallel tasks write at *distinct* indices, each index
+/// from one task only: the destinations of a permutation (a radix sort's
+/// scatter, the scatter of sorted forces back to particles). Writes are
+/// bounds-checked; that no index is written twice is the caller's promise.
+pub(crate) struct Scatter<'a, T> {
+    ptr: *mut T,
+    len: usize,
+    _slice: PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: a `Scatter` only hands out writes to distinct elements (the
+// contract of `write`/`add`), so sharing it between threads is sharing
+// disjoint parts of one `&mut [T]`, which is `Send` for `T: Send`.
+unsafe impl<T: Send> Sync for Scatter<'_, T> {}
+unsafe impl<T: Send> Send for Scatter<'_, T> {}
+
+impl<'a, T: Copy> Scatter<'a, T> {
+    /// Borrow `slice` for scattered writes.
+    pub(crate) fn new(slice: &'a mut [T]) -> Self {
+        Self {
+            ptr: slice.as_mut_ptr(),
+            len: slice.len(),
+            _slice: PhantomData,
+        }
+    }
+
+    /// `slice[i] = value`.
+    ///
+    /// # Safety
+    ///
+    /// No other task reads or writes element `i` while the `Scatter` lives.
+    #[inline(always)]
+    pub(crate) unsafe fn write(&self, i: usize, value: T) {
+        assert!(i < self.len, "scatter index {i} out of range {}", self.len);
+        // SAFETY: in bounds (checked), and element `i` is this task's alone
+        // (the caller's contract).
+        unsafe { self.ptr.add(i).write(value) }
+    }
+
+    /// `slice[i] = op(slice[i])`.
+    ///
+    /// # Safety
+    ///
+    /// As for [`write`](Scatter::write).
+    #[inline(always)]
+    pub(crate) unsafe fn update(&self, i: usize, op: impl FnOnce(T) -> T) {
+        assert!(i < self.len, "scatter index {i} out of range {}", self.len);
+        // SAFETY: as in `write`.
+        unsafe {
+            let p = self.ptr.add(i);
+            p.write(op(p.read()));
+        }
+    }
 }
 
 /// `Σ_{k < len} term(k)`: blocks of [`BLOCK`] terms each summed in order,
