@@ -79,6 +79,9 @@ pub struct ViewerApp {
     /// rectangle: under software rendering a full-window quad costs
     /// several milliseconds a frame.
     pub(crate) host_clears_background: bool,
+    /// The host's direct painter of large scenes' springs and particles
+    /// (the window's GL lines); `None`: everything goes through egui meshes.
+    pub(crate) flat_painter: Option<super::draw::FlatPainter>,
 }
 
 impl ViewerApp {
@@ -111,6 +114,7 @@ impl ViewerApp {
             fit_pending: true,
             view_rect: None,
             host_clears_background: false,
+            flat_painter: None,
         })
     }
 

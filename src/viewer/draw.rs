@@ -14,6 +14,71 @@ use super::model::Control;
 use super::tools::{Hit, Tool};
 use crate::sim::Vec3;
 use egui::{Color32, Painter, Pos2, Rect, Shape, Stroke};
+use std::sync::Arc;
+
+/// A vertex of a [`FlatBatch`]: a screen position (points) and an opaque
+/// colour (`repr(C)`: 8 bytes of position, 4 of colour, no padding, so
+/// that a host can hand the slice to the GPU as it is).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlatVertex {
+    /// Screen position in points.
+    pub pos: [f32; 2],
+    /// Opaque colour, sRGB bytes `[r, g, b, 255]`.
+    pub color: [u8; 4],
+}
+
+/// Flat-coloured, opaque geometry in screen points: 1-pixel line segments
+/// (two vertices each) and triangles (three each). A large scene's springs
+/// and free particles go into one batch when the host can draw it directly
+/// ([`FlatPainter`]): the window draws it with `GL_LINES` and a shader
+/// without texture, blending or anti-aliasing, which under software
+/// rendering costs a fraction of the same lines as egui quads.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FlatBatch {
+    /// Line segments: vertices `2k`, `2k + 1`.
+    pub lines: Vec<FlatVertex>,
+    /// Triangles: vertices `3k`, `3k + 1`, `3k + 2`.
+    pub triangles: Vec<FlatVertex>,
+}
+
+impl FlatBatch {
+    fn line(&mut self, a: Pos2, b: Pos2, color: Color32) {
+        let c = [color.r(), color.g(), color.b(), 255];
+        self.lines.push(FlatVertex {
+            pos: [a.x, a.y],
+            color: c,
+        });
+        self.lines.push(FlatVertex {
+            pos: [b.x, b.y],
+            color: c,
+        });
+    }
+
+    fn square(&mut self, center: Pos2, half: f32, color: Color32) {
+        let c = [color.r(), color.g(), color.b(), 255];
+        let v = |dx: f32, dy: f32| FlatVertex {
+            pos: [center.x + dx, center.y + dy],
+            color: c,
+        };
+        let (a, b, d, e) = (
+            v(-half, -half),
+            v(half, -half),
+            v(half, half),
+            v(-half, half),
+        );
+        self.triangles.extend([a, b, d, a, d, e]);
+    }
+}
+
+/// A host's direct painter of [`FlatBatch`]es: adds to the painter's layer
+/// (at its place in the paint order, clipped to its clip rectangle)
+/// whatever draws the batch, e.g. a paint callback.
+pub type FlatPainter = Arc<dyn Fn(&Painter, FlatBatch) + Send + Sync>;
+
+/// Scenes with more springs than this are drawn with 1-pixel springs and
+/// small square particles (through the [`FlatPainter`] when there is one).
+const MANY_SPRINGS: usize = 2000;
 
 /// The scene view's background colour (the window's clear colour).
 pub const BACKGROUND: Color32 = Color32::from_gray(248);
@@ -72,18 +137,23 @@ impl ViewerApp {
         let mut shapes = Vec::new();
         // Springs and free particles go into one mesh of plain quads: no
         // per-shape tessellation or anti-aliasing feathering, which for
-        // cloth-32 (5 826 springs) costs more than the simulation itself.
+        // cloth-32 (5 826 springs) costs more than the simulation itself;
+        // or, for a large scene in a host with a flat painter, into one
+        // flat batch of lines and squares.
         let mut mesh = egui::Mesh::default();
         for &(a, b) in self.model.constraint_edges() {
             if let (Some(Some(a)), Some(Some(b))) = (screen.get(a), screen.get(b)) {
                 push_segment(&mut mesh, *a, *b, 2.0, CONSTRAINT);
             }
         }
-        let width = if self.model.spring_count() > 2000 {
-            1.0
-        } else {
-            2.0
-        };
+        let many_springs = self.model.spring_count() > MANY_SPRINGS;
+        let many = x.len() > 400;
+        let mut flat = self
+            .flat_painter
+            .as_ref()
+            .filter(|_| many_springs)
+            .map(|_| FlatBatch::default());
+        let width = if many_springs { 1.0 } else { 2.0 };
         for s in self.model.springs() {
             if let (Some(Some(a)), Some(Some(b))) = (screen.get(s.a), screen.get(s.b)) {
                 let l = (x[s.a] - x[s.b]).norm();
@@ -92,20 +162,25 @@ impl ViewerApp {
                 } else {
                     0.0
                 };
-                push_segment(&mut mesh, *a, *b, width, strain_color(strain));
+                match &mut flat {
+                    Some(f) => f.line(*a, *b, strain_color(strain)),
+                    None => push_segment(&mut mesh, *a, *b, width, strain_color(strain)),
+                }
             }
         }
-        let many = x.len() > 400;
         let radius = if many { 2.5 } else { 5.0 };
         for (i, p) in self.model.particles().iter().enumerate() {
             let Some(Some(s)) = screen.get(i) else {
                 continue;
             };
             match p.control {
-                Control::Free if many => mesh.add_colored_rect(
-                    Rect::from_center_size(*s, egui::vec2(2.0 * radius, 2.0 * radius)),
-                    PARTICLE,
-                ),
+                Control::Free if many => match &mut flat {
+                    Some(f) => f.square(*s, radius, PARTICLE),
+                    None => mesh.add_colored_rect(
+                        Rect::from_center_size(*s, egui::vec2(2.0 * radius, 2.0 * radius)),
+                        PARTICLE,
+                    ),
+                },
                 Control::Free => shapes.push(Shape::circle_filled(*s, radius, PARTICLE)),
                 Control::Fixed => shapes.push(Shape::rect_filled(
                     Rect::from_center_size(*s, egui::vec2(2.6 * radius, 2.6 * radius)),
@@ -119,6 +194,9 @@ impl ViewerApp {
             }
         }
         painter.add(Shape::mesh(mesh));
+        if let (Some(f), Some(draw)) = (flat, &self.flat_painter) {
+            draw(painter, f);
+        }
         painter.extend(shapes);
         self.paint_grab(painter, rect);
         self.paint_gesture(painter, rect);

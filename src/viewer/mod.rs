@@ -29,6 +29,7 @@ pub mod app;
 pub mod camera;
 pub mod draw;
 pub mod error;
+mod gl_flat;
 pub mod history;
 pub mod model;
 pub mod panel;

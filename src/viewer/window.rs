@@ -63,7 +63,17 @@ pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
     eframe::run_native(
         "phasespace viewer",
         options,
-        Box::new(|_cc| {
+        Box::new(move |cc| {
+            // The GL lines of large scenes (`PHASESPACE_VIEWER_EGUI_ONLY=1`
+            // draws them through egui instead, to compare).
+            let egui_only =
+                std::env::var_os("PHASESPACE_VIEWER_EGUI_ONLY").is_some_and(|v| v != "0");
+            if let (Some(gl), false) = (&cc.gl, egui_only) {
+                match super::gl_flat::flat_painter(gl) {
+                    Ok(p) => app.flat_painter = Some(p),
+                    Err(e) => eprintln!("viewer: GL lines unavailable ({e}), drawing with egui"),
+                }
+            }
             let timing = FrameTiming::from_env();
             Ok(Box::new(Window { app, timing }))
         }),
