@@ -547,3 +547,82 @@ fn click_within_one_frame_counts() {
     );
     assert_eq!(app.model.particles()[0].control, Control::Fixed);
 }
+
+/// The forces on the particles of `app`'s scene built afresh at `t = 0`.
+fn scene_forces(app: &ViewerApp) -> Vec<Vec3> {
+    let mut sys = app.model.build().expect("the scene builds");
+    sys.compute_forces().expect("finite forces");
+    sys.force_accumulators().to_vec()
+}
+
+/// The `on` list of the scene's `Pair` element, `None` when there is none.
+fn pair_on(app: &ViewerApp) -> Option<Vec<usize>> {
+    app.model.scene().elements.iter().find_map(|e| match e {
+        phasespace::scene::Element::Pair { on, .. } => Some(on.clone()),
+        _ => None,
+    })
+}
+
+/// Deleting a particle renumbers a `Pair` restricted to a list of
+/// particles, so that the interaction still acts among the same particles:
+/// soft repulsion `U = k/2 (R − r)²` between the two listed ones,
+/// `|f| = k (R − r)` along their line, and nothing on the unlisted one
+/// lying within the cutoff of both. Deleting a listed particle drops it
+/// from the list; the element goes when the list empties (an empty list
+/// would mean every particle).
+#[test]
+fn delete_renumbers_pair_particle_list() {
+    let dir = std::env::temp_dir().join(format!("viewer-pair-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("pair.ron");
+    std::fs::write(
+        &path,
+        r#"Scene(name: "pair", duration: 1.0, integrator: (name: "symplectic-euler", dt: 0.001), elements: [
+            Particle(mass: 1.0, x: (-0.5, 0.0, 0.0)),
+            Particle(mass: 1.0, x: (0.0, 0.0, 0.0)),
+            Particle(mass: 1.0, x: (0.03, 0.03, 0.0)),
+            Particle(mass: 1.0, x: (0.06, 0.0, 0.0)),
+            Pair(laws: [SoftRepulsion(stiffness: 20.0, radius: 0.1)], on: [1, 3]),
+        ])"#,
+    )
+    .unwrap();
+    let mut h = harness(ViewerApp::open(path.clone()).unwrap());
+    h.step();
+    // Delete particle 0 (far from the others) with the Delete tool.
+    h.state_mut().tool = Tool::Delete;
+    let p = h.state().screen_of(0).unwrap();
+    click(&mut h, p);
+    let app = h.state();
+    assert_eq!(app.model.particles().len(), 3, "particle 0 deleted");
+    assert_eq!(pair_on(app), Some(vec![0, 2]), "the pair's list renumbered");
+    assert_eq!(app.runner.system().len(), 3);
+    let f = scene_forces(app);
+    let expected = 20.0 * (0.1 - 0.06);
+    assert!(
+        (f[0] - Vec3::new(-expected, 0.0, 0.0)).norm() < 1e-12,
+        "f0 = {}",
+        f[0]
+    );
+    assert!(
+        (f[2] - Vec3::new(expected, 0.0, 0.0)).norm() < 1e-12,
+        "f2 = {}",
+        f[2]
+    );
+    assert_eq!(
+        f[1],
+        Vec3::zeros(),
+        "the unlisted particle feels no pair force"
+    );
+    // Deleting a listed particle drops it from the list; the last one
+    // takes the element with it.
+    h.state_mut().delete_particle(0).unwrap();
+    assert_eq!(pair_on(h.state()), Some(vec![1]));
+    h.state_mut().delete_particle(1).unwrap();
+    assert_eq!(pair_on(h.state()), None, "an emptied pair is removed");
+    assert_eq!(h.state().model.particles().len(), 1);
+    // Undo restores the list as it was.
+    assert!(h.state_mut().undo());
+    assert!(h.state_mut().undo());
+    assert_eq!(pair_on(h.state()), Some(vec![0, 2]));
+    std::fs::remove_dir_all(&dir).ok();
+}

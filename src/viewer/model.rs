@@ -443,8 +443,11 @@ impl Model {
     }
 
     /// Remove particle `i` and everything on it (springs, constraints,
-    /// controllers); the particles after it move down one index. Returns,
-    /// for each remaining particle, its index before the removal.
+    /// controllers); the particles after it move down one index, in every
+    /// element that names particles (a `Pair`'s `on` list too). A `Pair`
+    /// restricted to `on` loses `i` from its list, and goes when its list
+    /// empties (an empty list would mean "all particles"). Returns, for
+    /// each remaining particle, its index before the removal.
     pub fn remove_particle(&mut self, i: usize) -> Vec<usize> {
         let n = self.view.particles.len();
         if i >= n {
@@ -459,6 +462,7 @@ impl Model {
             Element::Fixed { particle, .. } | Element::Motor { particle, .. } => *particle != i,
             Element::Spring { a, b, .. } => *a != i && *b != i,
             Element::Constraint { particles, .. } => !particles.contains(&i),
+            Element::Pair { on, .. } if !on.is_empty() => on.iter().any(|&k| k != i),
             _ => true,
         });
         let shift = |k: &mut usize| {
@@ -476,6 +480,10 @@ impl Model {
                     shift(b);
                 }
                 Element::Constraint { particles, .. } => particles.iter_mut().for_each(shift),
+                Element::Pair { on, .. } => {
+                    on.retain(|&k| k != i);
+                    on.iter_mut().for_each(shift);
+                }
                 _ => {}
             }
         }
