@@ -564,7 +564,7 @@ impl SlabSchedule {
             self.wide.is_empty(),
             "a schedule with wide items has no parts"
         );
-        assert!(slabs.start % 2 == 0, "parts start at an even slab");
+        assert!(slabs.start.is_multiple_of(2), "parts start at an even slab");
         self.sweep_steps(slabs, false, &mut stage);
     }
 

@@ -28,6 +28,7 @@ use crate::force::{Force, ForceContext, ForceHandle, ForceSet, JacobianSink, Sti
 use crate::layout::{all_finite, flat, PageVec};
 use crate::parallel::{self, Executor, Par, Threads};
 use crate::Vec3;
+use std::ops::Range;
 
 /// Systems with fewer particles evaluate their forces on the calling
 /// thread whatever the [`Threads`] setting: the work would not pay for
@@ -59,6 +60,8 @@ pub struct ParticleSystem {
     /// [`Threads::Count`].
     threads: Threads,
     executor: Executor,
+    /// The parts of the last [`forces_then`](Self::forces_then) (scratch).
+    parts: Vec<Range<usize>>,
 }
 
 impl ParticleSystem {
@@ -416,6 +419,61 @@ impl ParticleSystem {
         Ok(())
     }
 
+    /// Evaluate the forces at the committed state part by part and, as soon
+    /// as particles have all their forces (a block at a time, a slab or so
+    /// behind the spring kernel), run `then` on them,
+    /// `then([x, v, f], w, [sx, sv])` with their positions,
+    /// velocities, forces and inverse masses and their stage buffers
+    /// (written by `then`): the update of an integrator fused with the
+    /// evaluation, so that a large system passes through the cache once per
+    /// step. With `par` parallel the parts run on different threads; the
+    /// forces, and so the stage buffers, are the same bits either way, and
+    /// the same as [`compute_forces`](Self::compute_forces) followed by
+    /// `then` over all particles.
+    ///
+    /// Returns whether `then` returned true on every part, or `None` (and
+    /// nothing done) when the forces cannot be split so
+    /// ([`ForceSet::parts`]: gravity, drag and a grid of springs can) or the
+    /// system has colliders. Like `compute_forces_checked(false)`, the
+    /// forces are not checked: see [`check_forces`](Self::check_forces).
+    pub(crate) fn forces_then(
+        &mut self,
+        par: Par,
+        then: &(impl Fn([&[Vec3]; 3], &[f64], [&mut [Vec3]; 2]) -> bool + Sync),
+    ) -> Option<bool> {
+        if self.colliders.is_some() {
+            return None;
+        }
+        let n = self.len();
+        self.parts.clear();
+        self.parts
+            .extend_from_slice(self.forces.parts(n, par.threads())?);
+        self.apply_controls_committed();
+        self.evaluations += 1;
+        let ctx = ForceContext {
+            x: &self.x,
+            v: &self.v,
+            mass: &self.mass,
+            t: self.t,
+        };
+        let job = |k: usize, [f, sx, sv]: [&mut [Vec3]; 3]| {
+            let r = self.parts[k].clone();
+            let (x, v, w) = (
+                &ctx.x[r.clone()],
+                &ctx.v[r.clone()],
+                &self.inv_mass[r.clone()],
+            );
+            let mut ok = true;
+            self.forces.apply_part(k, r, &ctx, f, &mut |s, f| {
+                let (x, v, w) = (&x[s.clone()], &v[s.clone()], &w[s.clone()]);
+                ok &= then([x, v, f], w, [&mut sx[s.clone()], &mut sv[s]]);
+            });
+            ok
+        };
+        let out = [&mut self.f[..], &mut self.sx[..], &mut self.sv[..]];
+        Some(parts_then(par, &self.parts, 0, out, &job))
+    }
+
     /// The check [`compute_forces_checked`](Self::compute_forces_checked)
     /// skips when told to, on the accumulated forces at the committed
     /// state: forces on controlled particles that are not finite are
@@ -696,6 +754,44 @@ fn evaluate(
 ) -> Result<(), SimError> {
     forces.apply(par, ctx, f);
     check_forces(forces, ctx, f, controlled)
+}
+
+/// Run `job(k, [f, sx, sv])` for the parts `first..` listed in `parts`
+/// (consecutive particle ranges, the first starting where `out` starts),
+/// each on its own particles' slices of `out`, at once when `par` is;
+/// whether every job returned true.
+fn parts_then(
+    par: Par,
+    parts: &[Range<usize>],
+    first: usize,
+    out: [&mut [Vec3]; 3],
+    job: &(impl Fn(usize, [&mut [Vec3]; 3]) -> bool + Sync),
+) -> bool {
+    match parts.len() {
+        0 => true,
+        1 => {
+            let len = parts[0].len();
+            job(first, out.map(|o| &mut o[..len]))
+        }
+        count => {
+            let mid = count / 2;
+            let cut = parts[mid].start - parts[0].start;
+            let mut right = [(); 3].map(|_| <&mut [Vec3]>::default());
+            let mut k = 0;
+            let left = out.map(|o| {
+                let (l, r) = o.split_at_mut(cut);
+                right[k] = r;
+                k += 1;
+                l
+            });
+            let (a, b) = parallel::join(
+                par,
+                || parts_then(par, &parts[..mid], first, left, job),
+                || parts_then(par, &parts[mid..], first + mid, right, job),
+            );
+            a && b
+        }
+    }
 }
 
 /// Check the accumulated forces are finite on every free particle; forces on

@@ -5,11 +5,14 @@
 //! members is monomorphized for the type, so scenes assembled at run time
 //! (scene files, the viewer) run at the speed of statically typed code.
 
-use super::{Drag, Force, ForceContext, Gravity, JacobianSink, PotentialKind, Stiffness};
+use super::{
+    DampedSpring, Drag, Force, ForceContext, Gravity, JacobianSink, PotentialKind, Stiffness,
+};
 use crate::layout::{flat, flat_mut};
 use crate::parallel::{self, Par};
 use crate::Vec3;
 use std::any::Any;
+use std::ops::Range;
 
 /// Particles per block of the per-particle passes (zeroing), when split
 /// over threads.
@@ -378,6 +381,61 @@ impl ForceSet {
                 }
             }
         })
+    }
+
+    /// Cut the particles `0..n` into at most `threads` consecutive parts
+    /// whose forces [`apply_part`](Self::apply_part) computes on their own,
+    /// each with exactly the bits of [`apply`](Self::apply). Available when
+    /// the set holds gravity, drag and one group of [`DampedSpring`]s laid
+    /// out in runs (a cloth: [`SpringCache::parts`]); `None` otherwise.
+    ///
+    /// [`SpringCache::parts`]: super::spring::SpringCache
+    pub(crate) fn parts(&mut self, n: usize, threads: usize) -> Option<&[Range<usize>]> {
+        if n == 0 {
+            return None;
+        }
+        let mut springs = None;
+        for g in &mut self.groups {
+            let any = g.as_any_mut();
+            if any.is::<Group<Gravity>>() || any.is::<Group<Drag>>() {
+                continue;
+            }
+            let group = any.downcast_mut::<Group<DampedSpring>>()?;
+            if springs.replace(group).is_some() {
+                return None;
+            }
+        }
+        let group = springs?;
+        if group.dirty {
+            DampedSpring::prepare(&group.forces, &mut group.cache);
+            group.dirty = false;
+        }
+        group.cache.parts(&group.forces, n, threads)
+    }
+
+    /// Set `f`, the accumulators of the particles `range` (part `k` of the
+    /// last [`parts`](Self::parts)), to the sum of every force on them,
+    /// calling `done(r, &f[r])` (`r` relative to `f`, increasing, covering
+    /// it) as soon as particles have all their forces.
+    pub(crate) fn apply_part(
+        &self,
+        k: usize,
+        range: Range<usize>,
+        ctx: &ForceContext,
+        f: &mut [Vec3],
+        done: &mut dyn FnMut(Range<usize>, &[Vec3]),
+    ) {
+        let (gravity, drag) = (self.of_type::<Gravity>(), self.of_type::<Drag>());
+        init_uniform(gravity, drag, &ctx.mass[range.clone()], &ctx.v[range], f);
+        if let Some(g) = self.group_index::<DampedSpring>() {
+            let group = self.groups[g]
+                .as_any()
+                .downcast_ref::<Group<DampedSpring>>()
+                .expect("group type matches by construction");
+            group.cache.apply_part(k, ctx, f, done);
+        } else {
+            done(0..f.len(), f);
+        }
     }
 
     /// Potential energy by account.

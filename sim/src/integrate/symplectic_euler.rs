@@ -50,8 +50,21 @@ impl Integrator for SymplecticEuler {
             // force or zeroes the forces on controlled particles, and the
             // update is redone: the same result as checking first, without
             // a pass over the forces on every step.
-            sys.compute_forces_checked(false)?;
-            if update_all(sys, par, h) {
+            //
+            // Where the forces allow it (gravity, drag and a grid of
+            // springs), each part of the particles is updated right after
+            // its forces are complete, while they are in the cache
+            // (`ParticleSystem::forces_then`): the same bits.
+            let fused =
+                sys.forces_then(par, &|[x, v, f], w, [xn, vn]| update(x, v, f, w, h, xn, vn));
+            let finite = match fused {
+                Some(finite) => finite,
+                None => {
+                    sys.compute_forces_checked(false)?;
+                    update_all(sys, par, h)
+                }
+            };
+            if finite {
                 return Ok(true);
             }
             sys.check_forces()?;
@@ -281,6 +294,50 @@ mod tests {
         }
         assert_eq!(plain.positions(), with_bad.positions());
         assert_eq!(plain.velocities(), with_bad.velocities());
+    }
+
+    /// The cloth-64 scene takes the fused path (forces and update part by
+    /// part, `ParticleSystem::forces_then`); with an idle mouse spring
+    /// (which adds nothing) it takes the separate passes. Both give the same
+    /// bits, on one thread and on two.
+    #[test]
+    fn the_fused_step_gives_the_bits_of_the_separate_passes() {
+        use crate::force::MouseSpring;
+        use crate::parallel::{Par, Threads};
+        use crate::scenes::cloth::{Cloth, DT};
+        let scene = Cloth::new(64).unwrap();
+        let bits = |sys: &ParticleSystem| -> Vec<u64> {
+            let (x, v) = (sys.positions(), sys.velocities());
+            x.iter()
+                .chain(v)
+                .flat_map(|p| p.iter().map(|e| e.to_bits()).collect::<Vec<_>>())
+                .collect()
+        };
+        let start = bits(&scene.system());
+        let mut results = Vec::new();
+        for threads in [Threads::Single, Threads::Count(2)] {
+            for idle_mouse in [false, true] {
+                let mut sys = scene.system();
+                sys.set_threads(threads).unwrap();
+                if idle_mouse {
+                    let mut mouse = MouseSpring::new(0, Vec3::zeros(), 100.0, 1.0);
+                    mouse.active = false;
+                    sys.add_force(mouse).unwrap();
+                }
+                let fused = sys.clone().forces_then(Par::new(true), &|_, _, _| true);
+                assert_eq!(fused.is_some(), !idle_mouse, "which path is taken");
+                let mut integrator = SymplecticEuler::new();
+                for _ in 0..200 {
+                    integrator.step(&mut sys, DT).unwrap();
+                }
+                results.push(bits(&sys));
+            }
+        }
+        assert_ne!(results[0], start, "the cloth moved");
+        assert!(
+            results.iter().all(|r| *r == results[0]),
+            "paths or threads differ"
+        );
     }
 
     #[test]

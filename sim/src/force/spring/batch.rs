@@ -44,6 +44,7 @@ use crate::force::ForceContext;
 use crate::parallel::{self, Par, SlabSchedule, Sweep};
 use crate::Vec3;
 use std::ops::Range;
+use std::sync::{Mutex, PoisonError};
 
 /// A stretch of `len` springs with `a = a0 + k`, `b = b0 + k` and the same
 /// constants.
@@ -89,8 +90,14 @@ pub struct SpringCache {
     /// `[x, y, z, vx, vy, vz, fx, fy, fz]`, one buffer (see
     /// [`soa_arrays`]) per part of the particles being swept at once (or one
     /// for the whole system).
-    soa: Vec<Vec<f64>>,
+    soa: Vec<Mutex<Vec<f64>>>,
     batched: bool,
+    /// The slabs and the particles of each part of the last
+    /// [`parts`](Self::parts), and the particle and thread counts they were
+    /// made for.
+    parts: Vec<Range<usize>>,
+    part_particles: Vec<Range<usize>>,
+    parts_for: Option<(usize, usize)>,
     /// Which pieces (batched) or springs (scalar) run together on one
     /// thread, for the particle count the schedule was built for.
     schedule: Option<SlabSchedule>,
@@ -101,6 +108,7 @@ impl SpringCache {
     pub fn prepare(&mut self, springs: &[DampedSpring]) {
         self.runs.clear();
         self.schedule = None;
+        self.parts_for = None;
         let mut k = 0;
         while k < springs.len() {
             let first = springs[k];
@@ -173,6 +181,56 @@ impl SpringCache {
             self.schedule = Some(SlabSchedule::new(n, &spans, MIN_SLAB));
         }
         self.schedule.as_ref().expect("just built")
+    }
+
+    /// Cut the particles `0..n` into at most `threads` consecutive parts
+    /// whose forces [`apply_part`](Self::apply_part) computes on their own
+    /// (at once, on different threads), each with exactly the bits of
+    /// [`apply`](Self::apply); `None` when the group's layout does not
+    /// allow it (no runs, or pieces wider than a slab).
+    pub(crate) fn parts(
+        &mut self,
+        springs: &[DampedSpring],
+        n: usize,
+        threads: usize,
+    ) -> Option<&[Range<usize>]> {
+        if !self.batched {
+            return None;
+        }
+        let fresh = self.schedule.as_ref().map(SlabSchedule::len) == Some(n);
+        if !fresh || self.parts_for != Some((n, threads)) {
+            let schedule = self.schedule(springs, n);
+            let slabs = schedule.parts(threads).unwrap_or_default();
+            self.part_particles = slabs.iter().map(|s| schedule.part_particles(s)).collect();
+            self.parts = slabs;
+            self.parts_for = Some((n, threads));
+            self.soa
+                .resize_with(self.parts.len().max(self.soa.len()), Default::default);
+        }
+        (!self.parts.is_empty()).then_some(&self.part_particles[..])
+    }
+
+    /// Add the forces of the group on the particles of part `k` of the last
+    /// [`parts`](Self::parts) into `f`, the accumulators of those particles
+    /// only (`f[0]` is the part's first particle).
+    ///
+    /// # Panics
+    /// Without a preceding `parts` for this system size.
+    ///
+    /// `done(r, &f[r])` is called as soon as the particles `r` (indices
+    /// into `f`) have all their forces, in increasing order, covering the
+    /// whole part: a caller can finish them while they are in the cache.
+    pub(crate) fn apply_part(&self, k: usize, ctx: &ForceContext, f: &mut [Vec3], done: Done) {
+        let schedule = self.schedule.as_ref().expect("parts() first");
+        assert_eq!(
+            schedule.len(),
+            ctx.x.len(),
+            "parts() for another system size"
+        );
+        let mut buf = self.soa[k].lock().unwrap_or_else(PoisonError::into_inner);
+        let part = Some(self.parts[k].clone());
+        let kernel = (Isa::best(), &self.runs[..], schedule);
+        sweep(kernel, ctx, part, &mut buf, f, Some(done));
     }
 
     /// Add the forces of every spring of the group into `f`, splitting the
@@ -288,22 +346,22 @@ fn evaluate(
     runs: &[Run],
     schedule: &SlabSchedule,
     ctx: &ForceContext,
-    windows: &mut Vec<Vec<f64>>,
+    windows: &mut Vec<Mutex<Vec<f64>>>,
     f: &mut [Vec3],
 ) {
     let n = ctx.x.len();
     let par = par.at_least(n, 2 * BLOCK);
     if let Some(parts) = schedule.parts(par.threads()) {
-        windows.resize_with(parts.len(), Vec::new);
+        windows.resize_with(parts.len(), Default::default);
         let job = |part: Range<usize>, buf: &mut Vec<f64>, f: &mut [Vec3]| {
-            sweep(isa, runs, schedule, ctx, Some(part), buf, f)
+            sweep((isa, runs, schedule), ctx, Some(part), buf, f, None)
         };
         return sweep_parts(par, schedule, &parts, windows, f, &job);
     }
-    windows.resize_with(1, Vec::new);
-    let buf = &mut windows[0];
+    windows.resize_with(1, Default::default);
+    let buf = windows[0].get_mut().unwrap_or_else(PoisonError::into_inner);
     if !par.is_parallel() {
-        return sweep(isa, runs, schedule, ctx, None, buf, f);
+        return sweep((isa, runs, schedule), ctx, None, buf, f, None);
     }
     let mut soa = soa_arrays(buf, n);
     {
@@ -338,11 +396,12 @@ fn sweep_parts(
     par: Par,
     schedule: &SlabSchedule,
     parts: &[Range<usize>],
-    windows: &mut [Vec<f64>],
+    windows: &mut [Mutex<Vec<f64>>],
     f: &mut [Vec3],
     job: &(impl Fn(Range<usize>, &mut Vec<f64>, &mut [Vec3]) + Sync),
 ) {
     if let ([part], [buf]) = (parts, &mut *windows) {
+        let buf = buf.get_mut().unwrap_or_else(PoisonError::into_inner);
         return job(part.clone(), buf, f);
     }
     let mid = parts.len() / 2;
@@ -357,12 +416,17 @@ fn sweep_parts(
     );
 }
 
+/// What a sweep calls when particles are finished: `done(r, &f[r])`.
+pub(crate) type Done<'a> = &'a mut dyn FnMut(Range<usize>, &[Vec3]);
+
 /// Slabs of particles a sweep keeps as coordinate arrays.
 const WINDOW_SLABS: usize = 8;
 
 /// The batched evaluation of one part of the particles (`Some(slabs)`, see
 /// [`SlabSchedule::sweep_part`]; `f` holds that part's forces) or of all of
-/// them (`None`), on the calling thread, in one pass: each block of
+/// them (`None`), on the calling thread, in one pass (calling
+/// `done(r, &f[r])`, `r` relative to `f`, as soon as particles are
+/// finished): each block of
 /// particles is transposed just before the first piece that reads it and
 /// added back right after the last piece that writes it, so a large system
 /// streams through the cache once instead of three times. The pieces run
@@ -377,13 +441,12 @@ const WINDOW_SLABS: usize = 8;
 /// particle, so nothing leaves before the end) the window is the whole
 /// system.
 fn sweep(
-    isa: Isa,
-    runs: &[Run],
-    schedule: &SlabSchedule,
+    (isa, runs, schedule): (Isa, &[Run], &SlabSchedule),
     ctx: &ForceContext,
     part: Option<Range<usize>>,
     buf: &mut Vec<f64>,
     f: &mut [Vec3],
+    mut done: Option<Done>,
 ) {
     let n = ctx.x.len();
     let cap = if schedule.wide_items() == 0 {
@@ -429,7 +492,11 @@ fn sweep(
             let at = origin.expect("entered before leaving");
             let w = r.start - at..r.end - at;
             let acc = [6, 7, 8].map(|c| &soa[c][w.clone()]);
-            add_back_block(isa, &mut f[r.start - f_base..r.end - f_base], acc);
+            let own = r.start - f_base..r.end - f_base;
+            add_back_block(isa, &mut f[own.clone()], acc);
+            if let Some(done) = done.as_mut() {
+                done(own.clone(), &f[own]);
+            }
             left = r.end;
         }
     };
