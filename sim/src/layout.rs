@@ -157,9 +157,6 @@ impl<'a> IntoIterator for &'a mut PageVec {
 /// [`expand3`](avx512::expand3) repeats eight per-vector numbers (masses,
 /// inverse masses) three times each so that they line up with `r₀, r₁, r₂`.
 /// Callers must have checked that the CPU has AVX-512F.
-// AVX-512 intrinsics are stable since Rust 1.89; the workspace's
-// `rust-version` (1.80) predates them and should be raised (reported).
-#[allow(clippy::incompatible_msrv)]
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx512 {
     use std::arch::x86_64::*;

@@ -66,9 +66,6 @@ fn init_uniform(gravity: &[Gravity], drag: &[Drag], mass: &[f64], v: &[Vec3], f:
 ///
 /// # Safety
 /// AVX-512F.
-// AVX-512 intrinsics are stable since Rust 1.89; the workspace's
-// `rust-version` (1.80) predates them and should be raised (reported).
-#[allow(clippy::incompatible_msrv)]
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn init_one_avx512(g: [f64; 3], k: f64, mass: &[f64], v: &[f64], f: &mut [f64]) -> usize {

@@ -135,9 +135,6 @@ fn update(
 ///
 /// # Safety
 /// AVX-512F.
-// AVX-512 intrinsics are stable since Rust 1.89; the workspace's
-// `rust-version` (1.80) predates them and should be raised (reported).
-#[allow(clippy::incompatible_msrv)]
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn update_avx512(

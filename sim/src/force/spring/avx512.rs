@@ -47,9 +47,6 @@
 //! the accumulators are interleaved back and added into the caller's
 //! forces.
 
-#![allow(clippy::incompatible_msrv)]
-// AVX-512 intrinsics are stable since Rust 1.89; the workspace's
-// `rust-version` (1.80) predates them and should be raised (reported).
 
 use super::batch::{Out, Run, State, LANES};
 use crate::layout::{self, avx512 as aos};
