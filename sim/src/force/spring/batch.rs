@@ -23,11 +23,23 @@
 //! * **Threads.** The pieces (or, for the scalar loop, the springs) are
 //!   put on a [`SlabSchedule`]: slabs of particles at least as wide as
 //!   any piece's span, even slabs in parallel, then odd slabs, then the
-//!   few wider pieces on one thread. The transposition and the add-back
-//!   are maps over fixed blocks of particles. Every accumulator receives
-//!   its terms in an order fixed by the schedule, which depends on the
-//!   springs only, so the forces are the same bits on any number of
-//!   threads (see [`crate::parallel`]).
+//!   few wider pieces on one thread. Every accumulator receives its terms
+//!   in an order fixed by the schedule, which depends on the springs only,
+//!   so the forces are the same bits on any number of threads (see
+//!   [`crate::parallel`]).
+//! * **One pass.** Without wider pieces (a grid), the particles are cut
+//!   into one part per thread and each part is *swept*
+//!   ([`SlabSchedule::sweep_part`]): slabs in an order that keeps the
+//!   schedule's order per accumulator, each block of particles transposed
+//!   just before its first piece and added back right after its last, on a
+//!   window of eight slabs of coordinate arrays that stays in the cache.
+//!   Memory traffic per evaluation is then one read of `x`, `v` and one
+//!   read-modify-write of `f`, instead of three passes over the whole
+//!   system and its coordinate arrays. [`SpringCache::parts`] exposes the
+//!   parts so that an integrator can update each block of particles right
+//!   behind the sweep (`ParticleSystem::forces_then`). With wider pieces
+//!   the transposition, the pieces and the add-back are three passes
+//!   (swept on one thread).
 //! * **Inverse length.** On AVX-512, `1/|l|` comes from the hardware
 //!   estimate `rsqrt14` refined by two Newton steps
 //!   `y ← y (3 − |l|² y²)/2` (relative error `2⁻¹⁴ → 2⁻²⁸ → ≈ 2⁻⁵³`),
