@@ -41,7 +41,7 @@ pub use force::{
 pub use integrate::Integrator;
 pub use nalgebra::Matrix3;
 pub use parallel::Threads;
-pub use system::ParticleSystem;
+pub use system::{ParticleSystem, PARALLEL_MIN_PARTICLES};
 
 /// A 3-vector of `f64`: positions, velocities, forces (m, m/s, N).
 pub type Vec3 = nalgebra::Vector3<f64>;

@@ -22,13 +22,13 @@
 //! # Where each part runs
 //!
 //! * **Contact forces are part of the force evaluation**
-//!   ([`contact`](self::contact)): after every force object has added its
+//!   ([`contact`]): after every force object has added its
 //!   force, the system adds the contact and friction forces of particles in
 //!   resting contact. Every integrator, at every stage, sees a resting
 //!   particle's forces cancelled, so it stays exactly put, whatever the
 //!   method; contact breaks by itself when `f` points away from the plane.
 //! * **Impacts are handled between steps** by [`Colliding`] (see
-//!   [`stepper`](self::stepper)), an [`Integrator`](crate::Integrator)
+//!   [`stepper`]), an [`Integrator`](crate::Integrator)
 //!   wrapping any other — so every integrator of the runtime, and any user
 //!   integrator, gets collisions without knowing about them. The user picks
 //!   the [`Policy`] per scene: [`Policy::Rollback`] locates the instant of
