@@ -2,11 +2,13 @@
 # End-to-end test of the viewer: the real window (eframe/glow on Mesa's
 # llvmpipe) under Xvfb, driven by xdotool like a user.
 #
-# It opens `phasespace view` on a scene with one fixed anchor, then with the
-# mouse: clicks three particles into a row beside it, drags a spring from
-# each particle to the next (a bridge), Ctrl-clicks the last one fixed,
-# saves with Ctrl+S, runs with Space and takes a screenshot of the sagging
-# bridge (ImageMagick `import -window root`).
+# Part 1 opens `phasespace view` on a scene with one fixed anchor, then with
+# the mouse: clicks three particles into a row beside it, drags a spring
+# from each particle to the next (a bridge), Ctrl-clicks the last one fixed,
+# runs it with Space and takes a screenshot of the sagging bridge
+# (ImageMagick `import -window root`). Part 2 opens the cloth-32 scene
+# (tests/e2e/cloth32.py: 5 826 springs, drawn by the window's GL lines) and
+# checks that its springs and particles are on screen.
 #
 # Checked through the saved scene file (the format of `phasespace run`):
 # 4 particles, 3 springs, 2 fixed particles, every spring's rest length
@@ -14,13 +16,23 @@
 # and `phasespace run` accepts the file. The screenshot goes to
 # docs/viewer.png (the README's picture) when VIEWER_SHOT=1.
 #
+# Robust under load (a busy 2-core machine, frames of 100 ms and more):
+# nothing waits a fixed time for the viewer. It waits for the window to be
+# mapped and focused (xdotool --sync) and for its first frame to show the
+# anchor; after every gesture it deletes the scene file, presses Ctrl+S
+# and waits for the file to come back: X delivers the window's events in
+# order, so the saved scene has seen the gesture. A gesture whose effect is
+# missing from it (the scene unchanged) is sent again, at most twice more;
+# any other state fails. Every wait has a timeout (E2E_TIMEOUT seconds,
+# default 60) and fails with the viewer's log.
+#
 # Skips (exit 0, with a message) when Xvfb, xdotool or ImageMagick is not
 # installed, except in CI (CI=true), where it must run.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 missing=()
-for tool in Xvfb xdotool import convert python3; do
+for tool in Xvfb xdotool import convert compare python3; do
     command -v "$tool" >/dev/null 2>&1 || missing+=("$tool")
 done
 if [ ${#missing[@]} -gt 0 ]; then
@@ -33,17 +45,39 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 target="${CARGO_TARGET_DIR:-target}"
-cargo build --release --features viewer --bin phasespace
-bin="$target/release/phasespace"
+if [ -z "${PHASESPACE_BIN:-}" ]; then
+    cargo build --release --features viewer --bin phasespace
+    PHASESPACE_BIN="$target/release/phasespace"
+fi
+bin="$PHASESPACE_BIN"
+timeout_s="${E2E_TIMEOUT:-60}"
 
 work="$(mktemp -d)"
+stop_viewer() {
+    if [ -n "${viewer_pid:-}" ]; then
+        kill "$viewer_pid" 2>/dev/null || true
+        wait "$viewer_pid" 2>/dev/null || true
+        viewer_pid=""
+    fi
+}
 cleanup() {
     if [ -n "${E2E_KEEP:-}" ]; then mkdir -p "$E2E_KEEP"; cp "$work"/*.png "$work"/*.log "$E2E_KEEP"/ 2>/dev/null || true; fi
-    [ -n "${viewer_pid:-}" ] && kill "$viewer_pid" 2>/dev/null || true
+    stop_viewer
     [ -n "${xvfb_pid:-}" ] && kill "$xvfb_pid" 2>/dev/null || true
     rm -rf "$work"
 }
 trap cleanup EXIT
+fail() {
+    echo "viewer e2e: FAILED: $*" >&2
+    [ -f "$work/viewer.log" ] && sed 's/^/  viewer: /' "$work/viewer.log" >&2
+    exit 1
+}
+# The clock in microseconds; "elapsed START SECONDS" prints True once more
+# than SECONDS have passed since START.
+now() { echo "${EPOCHREALTIME/./}"; }
+t0="$(now)"
+say() { echo "[$((($(now) - t0) / 1000)) ms] $*"; }
+elapsed() { if (($(now) - $1 > $2 * 1000000)); then echo True; else echo False; fi; }
 
 cat >"$work/bridge.ron" <<'EOF'
 Scene(
@@ -59,6 +93,7 @@ Scene(
     ],
 )
 EOF
+scene="$work/bridge.ron"
 
 # A free display number, and a server that answers before going on.
 n=$((90 + RANDOM % 100))
@@ -67,78 +102,169 @@ display=":$n"
 Xvfb "$display" -screen 0 1280x800x24 -nolisten tcp >"$work/xvfb.log" 2>&1 &
 xvfb_pid=$!
 export DISPLAY="$display"
-ready=""
-for _ in $(seq 100); do
-    if xdotool getmouselocation >/dev/null 2>&1; then ready=1; break; fi
+start="$(now)"
+until xdotool getmouselocation >/dev/null 2>&1; do
+    [ "$(elapsed "$start" 20)" = True ] && { cat "$work/xvfb.log" >&2; fail "Xvfb did not start on $display"; }
     sleep 0.1
 done
-if [ -z "$ready" ]; then
-    echo "viewer e2e: FAILED: Xvfb did not start on $display" >&2
-    cat "$work/xvfb.log" >&2
-    exit 1
-fi
 
-"$bin" view "$work/bridge.ron" >"$work/viewer.log" 2>&1 &
-viewer_pid=$!
-window=""
-for _ in $(seq 100); do
-    window="$(xdotool search --name 'phasespace viewer' 2>/dev/null | head -1 || true)"
-    [ -n "$window" ] && break
-    sleep 0.2
-done
-if [ -z "$window" ]; then
-    echo "viewer e2e: FAILED: no window appeared" >&2
-    cat "$work/viewer.log" >&2
-    exit 1
-fi
-xdotool windowmove "$window" 0 0 windowsize "$window" 1280 800 windowfocus "$window" 2>/dev/null || true
-sleep 3
-# Enter the window before the first click, as a user's pointer would.
-xdotool mousemove 700 300
-sleep 0.5
+# Start the viewer on $1; wait until its window is mapped, placed at the
+# top left, focused, and the pointer is inside it.
+open_viewer() {
+    "$bin" view "$1" >"$work/viewer.log" 2>&1 &
+    viewer_pid=$!
+    window="$(timeout "$timeout_s" xdotool search --sync --onlyvisible --name 'phasespace viewer' | head -1 || true)"
+    [ -n "$window" ] || fail "no window appeared within ${timeout_s} s"
+    # No window manager: move and size are plain X requests; --sync waits
+    # for the server to report them done.
+    timeout "$timeout_s" xdotool windowmove --sync "$window" 0 0 || true
+    timeout "$timeout_s" xdotool windowfocus --sync "$window" || fail "could not focus the window"
+    move_to 700 300
+}
 
-# Find the anchor on screen: the only dark square of the fixed-particle
-# colour (#282828) inside the scene view (right of the control panel).
 shot() { import -window root "$1"; }
-shot "$work/start.png"
-read -r ax ay < <(convert "$work/start.png" txt:- |
-    python3 -c '
+
+# Pixels of colour $2 (hex, e.g. 282828) in the screenshot $1, right of the
+# control panel: prints "count x y", (x, y) the centre of their bounding
+# box (ImageMagick: a mask of the colour, its mean and its trim box).
+find_colour() {
+    local out count box w h x y
+    out="$(convert "$1" -crop 880x800+400+0 +repage -fill black +opaque "#$2" \
+        -fill white -opaque "#$2" -format "%[fx:round(mean*w*h)] %@" info:)"
+    read -r count box <<<"$out"
+    if [ "$count" -eq 0 ]; then echo "0 -1 -1"; return; fi
+    IFS='x+' read -r w h x y <<<"$box"
+    echo "$count $((400 + x + w / 2)) $((y + h / 2))"
+}
+
+# Wait until the screen shows at least $2 pixels of colour $1; prints
+# "count x y" of the last screenshot.
+wait_for_colour() {
+    local start found
+    start="$(now)"
+    while true; do
+        shot "$work/wait.png"
+        found="$(find_colour "$work/wait.png" "$1")"
+        [ "${found%% *}" -ge "$2" ] && { echo "$found"; return; }
+        [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "colour #$1 not on screen after ${timeout_s} s (${found%% *} pixels)"
+        sleep 0.3
+    done
+}
+
+# The viewer's scene as it is now: delete the file, Ctrl+S, wait for the
+# file to come back whole (Ctrl+S sent again every 10 s); prints
+# "particles springs fixed".
+saved_state() {
+    local start sent
+    rm -f "$scene"
+    start="$(now)"
+    sent=""
+    while true; do
+        if [ -z "$sent" ] || [ "$(elapsed "$sent" 10)" = True ]; then
+            xdotool key --clearmodifiers ctrl+s
+            sent="$(now)"
+        fi
+        sleep 0.1
+        if [ -f "$scene" ] && python3 - "$scene" >"$work/state" 2>/dev/null <<'PY'
 import re, sys
-pts = [(int(m.group(1)), int(m.group(2))) for m in
-       (re.match(r"(\d+),(\d+): .*#282828", l) for l in sys.stdin) if m]
-pts = [p for p in pts if p[0] > 400]
-if len(pts) < 20:
-    sys.exit("anchor not found on screen (%d pixels)" % len(pts))
-xs = sorted(p[0] for p in pts); ys = sorted(p[1] for p in pts)
-print(xs[len(xs)//2], ys[len(ys)//2])')
-echo "anchor on screen at ($ax, $ay)"
+text = open(sys.argv[1]).read()
+if not text.rstrip().endswith(")"):
+    sys.exit(1)  # still being written
+print(len(re.findall(r"\bParticle\(", text)), len(re.findall(r"\bSpring\(", text)),
+      len(re.findall(r"\bFixed\(", text)))
+PY
+        then
+            cat "$work/state"
+            return
+        fi
+        [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "Ctrl+S wrote no scene within ${timeout_s} s"
+    done
+}
+
+# gesture EXPECTED BEFORE COMMAND...: run the command (xdotool gestures)
+# until the saved state is EXPECTED; again only while it is still BEFORE
+# (the gesture did not arrive), three attempts in all.
+gesture() {
+    local expected="$1" before="$2" state attempt
+    shift 2
+    for attempt in 1 2 3; do
+        "$@"
+        state="$(saved_state)"
+        [ "$state" = "$expected" ] && return
+        [ "$state" = "$before" ] || fail "after '$*': scene '$state', expected '$expected' (particles springs fixed)"
+        # Once more after a pause, in case a save sent again by saved_state
+        # was still in flight when the gesture went.
+        sleep 1
+        state="$(saved_state)"
+        [ "$state" = "$expected" ] && return
+        [ "$state" = "$before" ] || fail "after '$*': scene '$state', expected '$expected' (particles springs fixed)"
+        say "viewer e2e: '$*' had no effect (attempt $attempt), sending it again"
+    done
+    fail "'$*' had no effect in 3 attempts"
+}
+
+# Move the pointer to x y and wait until the server has it there
+# (`mousemove --sync` stalls when the pointer is there already).
+move_to() {
+    local X Y SCREEN WINDOW k
+    xdotool mousemove "$1" "$2"
+    for k in $(seq 100); do
+        eval "$(xdotool getmouselocation --shell)"
+        [ "$X" = "$1" ] && [ "$Y" = "$2" ] && return
+        sleep 0.02
+    done
+    fail "the pointer did not reach ($1, $2)"
+}
+click_at() { # x y [modifier]: press and release, the pointer still
+    move_to "$1" "$2"
+    sleep 0.05
+    if [ -n "${3:-}" ]; then
+        xdotool keydown "$3"
+        sleep 0.05
+        xdotool mousedown 1
+        sleep 0.05
+        xdotool mouseup 1
+        sleep 0.05
+        xdotool keyup "$3"
+    else
+        xdotool mousedown 1
+        sleep 0.05
+        xdotool mouseup 1
+    fi
+}
+drag() { # x0 y0 x1 y1: press, move in steps, release
+    move_to "$1" "$2"
+    sleep 0.05
+    xdotool mousedown 1
+    for s in 1 2 3 4 5 6 7 8; do
+        sleep 0.03
+        move_to $(($1 + ($3 - $1) * s / 8)) $(($2 + ($4 - $2) * s / 8))
+    done
+    sleep 0.05
+    xdotool mouseup 1
+}
+
+# ---- part 1: a bridge ----------------------------------------------------
+open_viewer "$scene"
+# The first frame is drawn when the anchor (the only dark square of the
+# fixed-particle colour #282828 in the scene view) is on screen.
+read -r count ax ay < <(wait_for_colour 282828 20)
+say "anchor on screen at ($ax, $ay) ($count pixels)"
+cp "$work/wait.png" "$work/start.png"
+[ "$(saved_state)" = "1 0 1" ] || fail "the scene did not open as written: $(cat "$work/state")"
 
 # Click three particles into a row, 110 px apart, then drag springs.
 for k in 1 2 3; do
-    xdotool mousemove $((ax + 110 * k)) "$ay"
-    sleep 0.2
-    xdotool click 1
-    sleep 0.5
+    gesture "$((k + 1)) 0 1" "$k 0 1" click_at $((ax + 110 * k)) "$ay"
 done
-drag() { # x0 y0 x1 y1: press, move in steps, release
-    xdotool mousemove "$1" "$2" mousedown 1
-    for s in 1 2 3 4 5 6 7 8; do
-        xdotool mousemove $(($1 + ($3 - $1) * s / 8)) $(($2 + ($4 - $2) * s / 8))
-        sleep 0.03
-    done
-    xdotool mouseup 1
-    sleep 0.5
-}
 for k in 0 1 2; do
-    drag $((ax + 110 * k)) "$ay" $((ax + 110 * (k + 1))) "$ay"
+    gesture "4 $((k + 1)) 1" "4 $k 1" drag $((ax + 110 * k)) "$ay" $((ax + 110 * (k + 1))) "$ay"
 done
-xdotool mousemove $((ax + 330)) "$ay" keydown ctrl click 1 keyup ctrl
-sleep 0.3
-xdotool key ctrl+s
-sleep 0.5
+gesture "4 3 2" "4 3 1" click_at $((ax + 330)) "$ay" ctrl
 shot "$work/built.png"
+say "bridge built"
 
-python3 - "$work/bridge.ron" <<'PY'
+python3 - "$scene" <<'PY'
 import math, re, sys
 text = open(sys.argv[1]).read()
 num = r"(-?[\d.]+(?:e-?\d+)?)"
@@ -151,25 +277,58 @@ errors = []
 if len(xs) != 4: errors.append("particles: %d, expected 4" % len(xs))
 if len(springs) != 3: errors.append("springs: %d, expected 3" % len(springs))
 if sorted(fixed) != ["0", "3"]: errors.append("fixed: %s, expected 0 and 3" % fixed)
+if sorted((min(a, b), max(a, b)) for a, b, _ in springs) != [(0, 1), (1, 2), (2, 3)]:
+    errors.append("springs %s, expected 0-1, 1-2, 2-3" % [(a, b) for a, b, _ in springs])
 for a, b, r in springs:
     d = math.dist(xs[a], xs[b])
     if abs(d - r) > 1e-9 * max(1, d): errors.append("spring %d-%d rest %g, distance %g" % (a, b, r, d))
+if abs(xs[1][1] - xs[0][1]) > 0.02 or not xs[0][0] < xs[1][0] < xs[2][0] < xs[3][0]:
+    errors.append("particles not in a row to the right of the anchor: %s" % xs)
 if errors:
     print(text); sys.exit("viewer e2e: FAILED: " + "; ".join(errors))
-print("saved scene: %d particles, %d springs, rest lengths = distances" % (len(xs), len(springs)))
+print("  saved scene: %d particles, %d springs (0-1, 1-2, 2-3), fixed 0 and 3, rest lengths = distances" % (len(xs), len(springs)))
 PY
 
-# Run it: the bridge sags; then the screenshot for the README.
-xdotool mousemove $((ax + 160)) $((ay + 250))
-sleep 0.3
-xdotool key space
-sleep 3
+# Run it until the bridge has sagged (the screen differs from the built
+# one by more than a few hundred pixels, Space sent again if it did not),
+# then ~2 s more for the README's picture; pause.
+move_to $((ax + 160)) $((ay + 250))
+start="$(now)"
+sent=""
+while true; do
+    if [ -z "$sent" ] || [ "$(elapsed "$sent" 5)" = True ]; then
+        [ -n "$sent" ] && say "viewer e2e: no motion yet, sending Space again"
+        xdotool key --clearmodifiers space
+        sent="$(now)"
+    fi
+    sleep 0.3
+    shot "$work/running.png"
+    changed="$(compare -metric AE -fuzz 10% "$work/built.png" "$work/running.png" null: 2>&1 | cut -d' ' -f1 || true)"
+    [ "${changed%.*}" -gt 500 ] 2>/dev/null && break
+    [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "the bridge did not move within ${timeout_s} s of Space"
+done
+sleep 2
 shot "$work/running.png"
-xdotool key space
+xdotool key --clearmodifiers space
+say "running: the screen changed in $changed pixels"
 if [ "${VIEWER_SHOT:-}" = "1" ]; then
     mkdir -p docs
     convert "$work/running.png" -crop 1280x800+0+0 docs/viewer.png
 fi
 # The saved scene runs headless too.
-"$bin" run "$work/bridge.ron" --duration 0.1 --out "$work/out" >/dev/null
+"$bin" run "$scene" --duration 0.1 --out "$work/out" >/dev/null
+stop_viewer
+
+# ---- part 2: cloth-32 through the GL lines ---------------------------------
+python3 tests/e2e/cloth32.py "$work/cloth32.ron"
+open_viewer "$work/cloth32.ron"
+# 1 024 free particles as 5×5 squares of #4682DC (PARTICLE) and the grey
+# of unstrained springs (#969696) between them.
+read -r blue _ < <(wait_for_colour 4682DC 10000)
+read -r grey _ _ < <(find_colour "$work/wait.png" 969696)
+[ "$grey" -ge 5000 ] || fail "cloth-32: $grey pixels of spring grey on screen, expected thousands"
+cp "$work/wait.png" "$work/cloth.png"
+say "cloth-32 on screen: $blue particle pixels, $grey spring pixels"
+grep -q "GL lines unavailable" "$work/viewer.log" && fail "the window drew cloth-32 without its GL lines"
+stop_viewer
 echo "viewer-e2e: 1 passed, 0 failed"
