@@ -12,28 +12,34 @@
 //! writes it to a file instead, relative to `CARGO_MANIFEST_DIR`.
 
 use crate::attr::Dump;
-use crate::emit::Program;
 use crate::ir::{Graph, Id};
+use proc_macro2::TokenStream;
+
+/// One generated function in a report: label, outputs, operations, `let`s.
+pub type Function<'a> = (&'a str, &'a Vec<Id>, (usize, Vec<TokenStream>));
 use std::fmt::Write as _;
 
 /// The report for behaviour function `name`.
-pub fn report(name: &str, g: &Graph, functions: &[(&str, &Vec<Id>, &Program)]) -> String {
+///
+/// Each function is given by its label, its output nodes, its emitted
+/// operation count and its `let`s.
+pub fn report(name: &str, g: &Graph, functions: &[Function<'_>]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
         "// #[constraint] {name}: operations, tree (no sharing) -> emitted DAG"
     );
-    for (label, roots, p) in functions {
+    for (label, roots, (ops, _)) in functions {
         let _ = writeln!(
             s,
             "//   {label:<40} {:>10} -> {:>5}",
             g.tree_ops(roots),
-            p.ops
+            ops
         );
     }
-    for (label, _, p) in functions {
+    for (label, _, (_, lets)) in functions {
         let _ = writeln!(s, "\n// {label}");
-        for l in &p.lets {
+        for l in lets {
             let _ = writeln!(s, "{l}");
         }
     }

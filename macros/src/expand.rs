@@ -11,7 +11,8 @@
 //!     pub fn value_gradient(&self, x, t) -> (C, J)                (no Ċ: benchmarks, solvers)
 //!     pub fn value_gradient_hessian(&self, x, t) -> (C, J, H)
 //! }
-//! impl Constraint<2, 1> for Distance { value, eval (C, J, Ċ), eval_second (+ H, ∂Ċ/∂x) }
+//! impl Constraint<2, 1> for Distance { value, eval (C, J, Ċ), eval_second (+ H, ∂Ċ/∂x),
+//!                                      parameter, eval_lanes (eval on L: Lanes, lanes.rs) }
 //! ```
 //!
 //! When the input has errors, the errors are emitted together with a stub
@@ -24,6 +25,7 @@ use crate::derive::{derive, Derived};
 use crate::dump;
 use crate::emit::{emit, Program, Sources};
 use crate::ir::{Graph, Id};
+use crate::lanes::{emit_lanes, LaneProgram};
 use crate::parse;
 use crate::signature::{self, Output, Signature};
 use proc_macro2::{Span, TokenStream};
@@ -229,6 +231,7 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
     let p_eval = emit(g, &eval_roots, &src(true));
     let p_hess = emit(g, &hess_roots, &src(false));
     let p_second = emit(g, &second_roots, &src(true));
+    let p_lanes = emit_lanes(g, &eval_roots, &src(true), krate);
 
     let c_of = |p: &Program| {
         let c = d.c.iter().map(|&id| p.value(id));
@@ -271,6 +274,28 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
         quote!([#(#rows),*])
     };
 
+    // The lane program's outputs (`L` values, constants splatted).
+    let l_ty = LaneProgram::number_type();
+    let lane_c = d.c.iter().map(|&id| p_lanes.value(id));
+    let lane_jac = d.jac.iter().map(|row| {
+        let parts = row.chunks(3).map(|c| {
+            let (a, b, e) = (
+                p_lanes.value(c[0]),
+                p_lanes.value(c[1]),
+                p_lanes.value(c[2]),
+            );
+            quote!([#a, #b, #e])
+        });
+        quote!([#(#parts),*])
+    });
+    let lane_cdot = d.cdot.iter().map(|&id| p_lanes.value(id));
+    let lane_lets = &p_lanes.lets;
+    let param = Ident::new("param", Span::mixed_site());
+    let param_arms = params
+        .iter()
+        .enumerate()
+        .map(|(k, p)| quote!(#k => self.#p,));
+
     let lets = |p: &Program| p.lets.clone();
     let (lv, lg, le, lh, ls) = (
         lets(&p_value),
@@ -305,15 +330,25 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
     let arr_n = quote!([#krate::Vec3; #n]);
 
     let dumped = args.dump.as_ref().map(|target| {
+        let of = |p: &Program| (p.ops, p.lets.clone());
         let report = dump::report(
             &name_str,
             g,
             &[
-                ("value (C)", &value_roots, &p_value),
-                ("value_gradient (C, J)", &grad_roots, &p_grad),
-                ("eval (C, J, Ċ)", &eval_roots, &p_eval),
-                ("value_gradient_hessian (C, J, H)", &hess_roots, &p_hess),
-                ("eval_second (C, J, Ċ, H, ∂Ċ/∂x)", &second_roots, &p_second),
+                ("value (C)", &value_roots, of(&p_value)),
+                ("value_gradient (C, J)", &grad_roots, of(&p_grad)),
+                ("eval (C, J, Ċ)", &eval_roots, of(&p_eval)),
+                ("value_gradient_hessian (C, J, H)", &hess_roots, of(&p_hess)),
+                (
+                    "eval_second (C, J, Ċ, H, ∂Ċ/∂x)",
+                    &second_roots,
+                    of(&p_second),
+                ),
+                (
+                    "eval_lanes (C, J, Ċ on L lanes)",
+                    &eval_roots,
+                    (p_lanes.ops, p_lanes.lets.clone()),
+                ),
             ],
         );
         dump::write(target, &name_str, &report)
@@ -398,6 +433,29 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
                     #krate::ConstraintEval { c: #c_s, jac: #j_s, cdot: #d_s },
                     #krate::ConstraintSecond { hess: #h_s, dcdot_dx: #dd_s },
                 )
+            }
+
+            #[inline]
+            fn parameter(&self, k: usize) -> f64 {
+                match k {
+                    #(#param_arms)*
+                    _ => f64::NAN,
+                }
+            }
+
+            #[inline(always)]
+            fn eval_lanes<#l_ty: #krate::constraint::Lanes>(
+                #param: impl Fn(usize) -> #l_ty,
+                #x: &[[#l_ty; 3]; #n],
+                #v: &[[#l_ty; 3]; #n],
+                #t: #l_ty,
+            ) -> ::core::option::Option<#krate::constraint::LaneEval<#l_ty, #n, #dim>> {
+                #(#lane_lets)*
+                ::core::option::Option::Some(#krate::constraint::LaneEval {
+                    c: [#(#lane_c),*],
+                    jac: [#(#lane_jac),*],
+                    cdot: [#(#lane_cdot),*],
+                })
             }
         }
     };

@@ -14,6 +14,7 @@
 //! diff.rs       derivative rules; reverse mode for J, forward over reverse for H
 //! derive.rs     C, J, Ċ, H, ∂Ċ/∂x as nodes of one graph
 //! emit.rs       topologically ordered `let`s of the live nodes, each computed once
+//! lanes.rs      the same program over a lane type (eval on 8 forces per AVX-512 register)
 //! expand.rs     the struct, the trait impl, the error fallback;  dump.rs  #[constraint(dump)]
 //! ```
 //!
@@ -78,6 +79,7 @@ mod dump;
 mod emit;
 mod expand;
 mod ir;
+mod lanes;
 mod parse;
 mod signature;
 mod simplify;

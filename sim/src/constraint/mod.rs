@@ -19,9 +19,22 @@
 //!
 //! [`EnergyForce`](crate::force::EnergyForce) turns any constraint into the
 //! damped energy force of eq. 2, `fᵢ = (−ks C − kd Ċ) ∂C/∂xᵢ`.
+//!
+//! # Lane-parallel evaluation
+//!
+//! The compiler also emits `eval` generic over a number type holding
+//! several states ([`Lanes`], [`Constraint::eval_lanes`]), which the
+//! batched energy-force kernel runs on eight forces per AVX-512 register.
+//! It is the same program, except that `1/√s` comes from the hardware
+//! estimate and two Newton steps (about one unit in the last place; exact
+//! at singular points; see [`Lanes`]).
 
+mod lanes;
 mod standard;
 
+#[cfg(target_arch = "x86_64")]
+pub(crate) use lanes::F64x8;
+pub use lanes::{Cmp, LaneEval, Lanes};
 pub use standard::*;
 
 use crate::Vec3;
@@ -133,4 +146,30 @@ pub trait Constraint<const N: usize, const D: usize>: Clone + Send + Sync + 'sta
         v: &[Vec3; N],
         t: f64,
     ) -> (ConstraintEval<N, D>, ConstraintSecond<N, D>);
+
+    /// Parameter `k` in the order of [`PARAMETERS`](Constraint::PARAMETERS)
+    /// (NaN past the end). Generated as a plain field read; the default
+    /// goes through [`parameters`](Constraint::parameters).
+    #[inline]
+    fn parameter(&self, k: usize) -> f64 {
+        self.parameters().get(k).copied().unwrap_or(f64::NAN)
+    }
+
+    /// [`eval`](Constraint::eval) on `L::WIDTH` states at once (see
+    /// [lane-parallel evaluation](crate::constraint#lane-parallel-evaluation)): positions `x[i][a]` and
+    /// velocities `v[i][a]` by particle and axis, parameter `k` of every
+    /// lane from `param(k)`, time `t`. `#[constraint]` generates it from
+    /// the same program as `eval` (the arithmetic and accuracy are those
+    /// of [`Lanes`]); the default returns `None`, and
+    /// callers then use `eval` lane by lane.
+    #[inline(always)]
+    fn eval_lanes<L: Lanes>(
+        param: impl Fn(usize) -> L,
+        x: &[[L; 3]; N],
+        v: &[[L; 3]; N],
+        t: L,
+    ) -> Option<LaneEval<L, N, D>> {
+        let _ = (param, x, v, t);
+        None
+    }
 }

@@ -27,6 +27,8 @@
 //! A group is evaluated by the batched kernel of [`batch`]: runs of forces
 //! whose particles advance together are vectorised across forces.
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 mod batch;
 
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
@@ -76,12 +78,21 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
 /// [`batch`] and [`crate::parallel`]): runs of forces cut into pieces, and
 /// the pieces put on slabs by the particles they touch, so that the group
 /// adds its forces on any number of threads with the same bits.
-#[derive(Debug, Default)]
-pub struct EnergyCache {
+#[derive(Debug)]
+pub struct EnergyCache<C, const N: usize, const D: usize> {
     /// The pieces, derived by [`Force::prepare`] (or on first use).
-    layout: batch::Layout,
+    layout: batch::Layout<C, N, D>,
     /// Built for the particle count it holds; rebuilt when it changes.
     schedule: Option<SlabSchedule>,
+}
+
+impl<C, const N: usize, const D: usize> Default for EnergyCache<C, N, D> {
+    fn default() -> Self {
+        Self {
+            layout: batch::Layout::default(),
+            schedule: None,
+        }
+    }
 }
 
 /// Narrowest slab of the thread schedule (particles).
@@ -122,7 +133,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
 }
 
 impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<C, N, D> {
-    type Cache = EnergyCache;
+    type Cache = EnergyCache<C, N, D>;
 
     fn kind(&self) -> &'static str {
         C::NAME
@@ -146,7 +157,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
         self.add_into(ctx, f, 0);
     }
 
-    fn prepare(forces: &[Self], cache: &mut EnergyCache) {
+    fn prepare(forces: &[Self], cache: &mut EnergyCache<C, N, D>) {
         cache.layout = batch::Layout::new(forces);
         cache.schedule = None;
     }
@@ -156,7 +167,12 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
     /// with the same bits on any number of threads. Each force is
     /// [`apply`](Force::apply)'s arithmetic; only the order in which a
     /// particle receives its terms is the layout's and the schedule's.
-    fn apply_all(forces: &[Self], cache: &mut EnergyCache, ctx: &ForceContext, f: &mut [Vec3]) {
+    fn apply_all(
+        forces: &[Self],
+        cache: &mut EnergyCache<C, N, D>,
+        ctx: &ForceContext,
+        f: &mut [Vec3],
+    ) {
         if cache.layout.forces != forces.len() {
             // Not prepared for this group (a direct call): derive it now.
             Self::prepare(forces, cache);

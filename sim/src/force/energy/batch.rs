@@ -1,11 +1,10 @@
-//! The batched evaluation of an energy-force group: runs, lanes, two-sweep
-//! scatter.
+//! The batched evaluation of an energy-force group: runs, lanes, scatter.
 //!
-//! Every force is the law of eq. 2 exactly as
+//! Every force is the law of eq. 2 as
 //! [`EnergyForce::apply`](crate::force::Force::apply) computes it,
 //! `fᵢ = Σ_k (−ks C_k − kd Ċ_k) J_ki`, with the generated straight-line
-//! [`Constraint::eval`]; the kernel changes only how the group is walked
-//! and summed:
+//! program; the kernel changes only how the group is walked and summed,
+//! and (on AVX-512) how `1/√s` is computed:
 //!
 //! * **Runs.** [`Layout::new`] sorts the group by *shape* (the offsets
 //!   `p_i − p_0` of a force's particles) and first particle, and cuts it
@@ -16,28 +15,41 @@
 //!   structural and shear springs per particle, or in reverse). Parameters,
 //!   `ks` and `kd` may differ from force to force. Runs are cut into pieces
 //!   of at most [`PIECE`] forces; forces in no run of at least
-//!   [`MIN_RUN`] are evaluated one by one, in group order.
-//! * **Lanes.** Inside a piece every load is from a contiguous slice
-//!   (`x[p_i(0) + k]`, `v[p_i(0) + k]`) and the loop over `k` calls the
-//!   inlined generated `eval` with no dependence between iterations, so
-//!   the compiler vectorises it: eight forces per AVX-512 register (AVX2:
-//!   four), the instruction set chosen at run time. The generated code is
-//!   plain `f64` arithmetic without fused multiply-adds, and vector square
-//!   roots and divisions are correctly rounded, so a lane computes the same
-//!   bits as the scalar `eval`.
-//! * **Scatter.** A piece's per-particle terms are kept in a small buffer
-//!   and added afterwards in `N` sweeps, one per particle slot (the
-//!   `a`-ends, then the `b`-ends, …): within a sweep the particles are
-//!   distinct and consecutive, so the sweep is a contiguous vector update,
-//!   and the sweeps run one after the other, so they are correct when the
-//!   ranges overlap (a chain's `b` is the next link's `a`).
+//!   [`MIN_RUN`] are evaluated one by one, in group order. Each piece keeps
+//!   a copy of its first force, so the kernel reads the pieces as one
+//!   sequential stream.
+//! * **Lanes, AVX-512** ([`super::avx512`]). Eight forces of a piece per
+//!   register through the lane program the compiler generates
+//!   ([`Constraint::eval_lanes`]): the same operations as the scalar
+//!   [`Constraint::eval`], except that a norm and a division by it use
+//!   `rsqrt14` and Newton steps, as the hand-written spring kernel does
+//!   (about one unit in the last place; exact at singular points: see
+//!   [`Lanes`](crate::constraint::Lanes)). The terms of slots less than 8
+//!   particles apart are summed in registers and added once (see
+//!   [`super::avx512::piece_add`]).
+//! * **Lanes, elsewhere.** Inside a piece every load is from a contiguous
+//!   slice (`x[p_i(0) + k]`, `v[p_i(0) + k]`) and the loop over `k` calls
+//!   the inlined generated `eval` with no dependence between iterations, so
+//!   the compiler vectorises it (AVX2: four forces per register, chosen at
+//!   run time). The generated code is plain `f64` arithmetic without fused
+//!   multiply-adds, and vector square roots and divisions are correctly
+//!   rounded, so a lane computes the same bits as the scalar `eval`. The
+//!   terms are kept in a small buffer and added afterwards in `N` sweeps,
+//!   one per particle slot (the `a`-ends, then the `b`-ends, …): within a
+//!   sweep the particles are distinct and consecutive, and the sweeps run
+//!   one after the other, so they are correct when the ranges overlap (a
+//!   chain's `b` is the next link's `a`). A constraint without a lane
+//!   program (a hand-written [`Constraint`]) takes this path on AVX-512 too.
 //! * **Threads.** Pieces are the items of a [`SlabSchedule`] (see
 //!   [`crate::parallel`]). A particle receives its terms in an order fixed
 //!   by the layout and the schedule, both functions of the forces alone,
-//!   so the group's forces are the same bits on any number of threads. The
-//!   order differs from a plain loop over [`apply`](crate::force::Force::apply),
-//!   so the sums agree with it to rounding, not bit for bit; for `D > 1` the
-//!   components' terms are summed before they are added.
+//!   and every piece is evaluated by the same kernel on any thread, so the
+//!   group's forces are the same bits on any number of threads. The order
+//!   differs from a plain loop over [`apply`](crate::force::Force::apply),
+//!   so the sums agree with it to rounding, not bit for bit; for `D > 1`
+//!   the components' terms are summed before they are added.
+//!
+//! [`SlabSchedule`]: crate::parallel::SlabSchedule
 
 use super::EnergyForce;
 use crate::constraint::Constraint;
@@ -47,29 +59,28 @@ use crate::Vec3;
 /// Longest piece (forces); bounds the term buffer of the scatter.
 pub(super) const PIECE: usize = 64;
 
-/// How many pieces ahead [`tile_with`] prefetches a piece's first force.
-const PREFETCH: usize = 4;
+/// Forces per chunk of the AVX-512 kernel: one register of `f64`.
+pub(super) const LANES: usize = 8;
 
-/// Ask for the cache line holding `value` (a hint; no effect on results).
-#[inline(always)]
-fn prefetch<T>(value: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch never faults and `value` is a valid reference.
-    unsafe {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        _mm_prefetch::<_MM_HINT_T0>((value as *const T).cast());
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = value;
-}
+/// The term buffer of a piece: `PIECE` vectors per particle slot, and a
+/// chunk of slack for the unused lanes of a partial last chunk.
+pub(super) type Terms<const N: usize> = [[Vec3; PIECE + LANES]; N];
 
 /// Runs shorter than this are evaluated force by force.
 pub(super) const MIN_RUN: usize = 4;
 
 /// Forces `first + k · stride`, `k < len`, of a group whose particles are
 /// those of the first force plus `k`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) struct Piece {
+///
+/// The piece keeps a copy of its first force (`head`: its particles, and
+/// for a uniform piece everything every lane needs), so that the kernel
+/// reads the pieces as one sequential stream: the first forces of the
+/// pieces, taken from the group, would be a read of a random cache line
+/// (and often a random page) per piece, which no prefetcher follows.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Piece<C, const N: usize, const D: usize> {
+    /// A copy of the piece's first force.
+    pub(super) head: EnergyForce<C, N, D>,
     /// Position of the piece's first force in the group.
     pub(super) first: u32,
     /// Step between the group positions of consecutive forces.
@@ -82,10 +93,10 @@ pub(super) struct Piece {
     pub(super) uniform: bool,
 }
 
-impl Piece {
+impl<C, const N: usize, const D: usize> Piece<C, N, D> {
     /// Group position of the `k`-th force.
     #[inline(always)]
-    fn at(&self, k: usize) -> usize {
+    pub(super) fn at(&self, k: usize) -> usize {
         (self.first as isize + k as isize * self.stride as isize) as usize
     }
 }
@@ -95,9 +106,9 @@ impl Piece {
 ///
 /// The items of the thread schedule are `0..pieces.len()` for the pieces,
 /// then `pieces.len() + j` for `singles[j]`.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub(super) struct Layout {
-    pub(super) pieces: Vec<Piece>,
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Layout<C, const N: usize, const D: usize> {
+    pub(super) pieces: Vec<Piece<C, N, D>>,
     pub(super) singles: Vec<u32>,
     /// The number of forces the layout was derived from.
     pub(super) forces: usize,
@@ -106,11 +117,20 @@ pub(super) struct Layout {
     pub(super) usable: bool,
 }
 
-impl Layout {
+impl<C, const N: usize, const D: usize> Default for Layout<C, N, D> {
+    fn default() -> Self {
+        Self {
+            pieces: Vec::new(),
+            singles: Vec::new(),
+            forces: 0,
+            usable: false,
+        }
+    }
+}
+
+impl<C: Constraint<N, D>, const N: usize, const D: usize> Layout<C, N, D> {
     /// Derive the runs of `forces` (see the module docs).
-    pub(super) fn new<C: Constraint<N, D>, const N: usize, const D: usize>(
-        forces: &[EnergyForce<C, N, D>],
-    ) -> Self {
+    pub(super) fn new(forces: &[EnergyForce<C, N, D>]) -> Self {
         let fits = forces.len() <= i32::MAX as usize
             && forces
                 .iter()
@@ -165,6 +185,7 @@ impl Layout {
                         .iter()
                         .all(|&m| constants(&forces[m as usize]) == key);
                     pieces.push(Piece {
+                        head: forces[members[0] as usize].clone(),
                         first: members[0],
                         stride: stride as i32,
                         len: here as u32,
@@ -175,7 +196,7 @@ impl Layout {
             }
             j += len;
         }
-        let lowest = |p: &Piece| forces[p.first as usize].particles.iter().copied().min();
+        let lowest = |p: &Piece<C, N, D>| p.head.particles.iter().copied().min();
         pieces.sort_by_key(|p| (lowest(p), p.first));
         singles.sort_unstable();
         Self {
@@ -187,19 +208,22 @@ impl Layout {
     }
 
     /// The particles each piece writes to (for the slab schedule).
-    pub(super) fn spans<C: Constraint<N, D>, const N: usize, const D: usize>(
-        &self,
-        forces: &[EnergyForce<C, N, D>],
-    ) -> Vec<std::ops::Range<usize>> {
-        let span = |first: u32, len: usize| {
-            let p = &forces[first as usize].particles;
+    pub(super) fn spans(&self, forces: &[EnergyForce<C, N, D>]) -> Vec<std::ops::Range<usize>> {
+        let span = |p: &[usize; N], len: usize| {
             let lo = p.iter().copied().min().unwrap_or(0);
             let hi = p.iter().copied().max().map_or(0, |p| p + len);
             lo..hi
         };
-        let pieces = self.pieces.iter().map(|p| span(p.first, p.len as usize));
+        let pieces = self
+            .pieces
+            .iter()
+            .map(|p| span(&p.head.particles, p.len as usize));
         pieces
-            .chain(self.singles.iter().map(|&i| span(i, 1)))
+            .chain(
+                self.singles
+                    .iter()
+                    .map(|&i| span(&forces[i as usize].particles, 1)),
+            )
             .collect()
     }
 }
@@ -228,7 +252,7 @@ fn constants<C: Constraint<N, D>, const N: usize, const D: usize>(
 /// instruction set this CPU has.
 pub(super) fn tile<C: Constraint<N, D>, const N: usize, const D: usize>(
     forces: &[EnergyForce<C, N, D>],
-    layout: &Layout,
+    layout: &Layout<C, N, D>,
     items: &[u32],
     ctx: &ForceContext,
     base: usize,
@@ -257,24 +281,39 @@ pub(super) fn tile<C: Constraint<N, D>, const N: usize, const D: usize>(
     tile_with(forces, layout, runs, ctx, base, f)
 }
 
+/// The pieces `items` with the AVX-512 lane kernel ([`super::avx512`]),
+/// or force by force where the constraint has no lane program.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn tile_avx512<C: Constraint<N, D>, const N: usize, const D: usize>(
     forces: &[EnergyForce<C, N, D>],
-    layout: &Layout,
+    layout: &Layout<C, N, D>,
     items: &[u32],
     ctx: &ForceContext,
     base: usize,
     f: &mut [Vec3],
 ) {
-    tile_with(forces, layout, items, ctx, base, f)
+    let state = (
+        crate::layout::flat(ctx.x),
+        crate::layout::flat(ctx.v),
+        ctx.t,
+    );
+    for (j, &i) in items.iter().enumerate() {
+        let piece = &layout.pieces[i as usize];
+        // SAFETY: AVX-512F (caller); the layout's pieces lie in the state,
+        // and the schedule gives each its window.
+        if !unsafe { super::avx512::piece_add(piece, forces, state, base, f) } {
+            // No lane program: force by force (for every piece).
+            return tile_with(forces, layout, &items[j..], ctx, base, f);
+        }
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn tile_avx2<C: Constraint<N, D>, const N: usize, const D: usize>(
     forces: &[EnergyForce<C, N, D>],
-    layout: &Layout,
+    layout: &Layout<C, N, D>,
     items: &[u32],
     ctx: &ForceContext,
     base: usize,
@@ -286,40 +325,38 @@ unsafe fn tile_avx2<C: Constraint<N, D>, const N: usize, const D: usize>(
 #[inline(always)]
 fn tile_with<C: Constraint<N, D>, const N: usize, const D: usize>(
     forces: &[EnergyForce<C, N, D>],
-    layout: &Layout,
+    layout: &Layout<C, N, D>,
     items: &[u32],
     ctx: &ForceContext,
     base: usize,
     f: &mut [Vec3],
 ) {
-    let mut terms = [[Vec3::zeros(); PIECE]; N];
-    for (j, &i) in items.iter().enumerate() {
-        // The pieces go in the order of their particles, their first forces
-        // in no order a prefetcher follows: ask for one a few pieces ahead.
-        if let Some(ahead) = items
-            .get(j + PREFETCH)
-            .and_then(|&a| layout.pieces.get(a as usize))
-        {
-            prefetch(&forces[ahead.first as usize]);
-        }
+    let mut terms: Terms<N> = [[Vec3::zeros(); PIECE + LANES]; N];
+    for &i in items {
         let piece = &layout.pieces[i as usize];
-        let len = piece.len as usize;
-        let head = &forces[piece.first as usize];
-        if piece.uniform {
-            run_terms(len, head.particles, ctx, |_| head, &mut terms);
-        } else if piece.stride == 1 {
-            let run = &forces[piece.first as usize..][..len];
-            run_terms(len, head.particles, ctx, |k| &run[k], &mut terms);
-        } else {
-            run_terms(
-                len,
-                head.particles,
-                ctx,
-                |k| &forces[piece.at(k)],
-                &mut terms,
-            );
-        }
-        scatter(head.particles, len, &terms, base, f);
+        piece_terms(forces, piece, ctx, &mut terms);
+        scatter(piece.head.particles, piece.len as usize, &terms, base, f);
+    }
+}
+
+/// The terms of the forces of `piece` into `terms[i][k]`, each by the
+/// inlined scalar [`Constraint::eval`].
+#[inline(always)]
+fn piece_terms<C: Constraint<N, D>, const N: usize, const D: usize>(
+    forces: &[EnergyForce<C, N, D>],
+    piece: &Piece<C, N, D>,
+    ctx: &ForceContext,
+    terms: &mut Terms<N>,
+) {
+    let len = piece.len as usize;
+    let head = &piece.head;
+    if piece.uniform {
+        run_terms(len, head.particles, ctx, |_| head, terms);
+    } else if piece.stride == 1 {
+        let run = &forces[piece.first as usize..][..len];
+        run_terms(len, head.particles, ctx, |k| &run[k], terms);
+    } else {
+        run_terms(len, head.particles, ctx, |k| &forces[piece.at(k)], terms);
     }
 }
 
@@ -332,7 +369,7 @@ fn run_terms<'a, C: Constraint<N, D>, const N: usize, const D: usize>(
     p0: [usize; N],
     ctx: &ForceContext,
     lane: impl Fn(usize) -> &'a EnergyForce<C, N, D>,
-    terms: &mut [[Vec3; PIECE]; N],
+    terms: &mut Terms<N>,
 ) {
     let len = len.min(PIECE);
     let xs: [&[Vec3]; N] = p0.map(|p| &ctx.x[p..p + len]);
@@ -354,7 +391,7 @@ fn run_terms<'a, C: Constraint<N, D>, const N: usize, const D: usize>(
 fn scatter<const N: usize>(
     p0: [usize; N],
     len: usize,
-    terms: &[[Vec3; PIECE]; N],
+    terms: &Terms<N>,
     base: usize,
     f: &mut [Vec3],
 ) {
@@ -409,7 +446,7 @@ mod tests {
         x: &[Vec3],
         v: &[Vec3],
         tol: f64,
-    ) -> Layout {
+    ) -> Layout<C, N, D> {
         let mass = vec![1.0; x.len()];
         let ctx = ForceContext {
             x,
