@@ -6,7 +6,7 @@
 //! 1. Rebuild the grid from the current positions (all particles, or the
 //!    force's subset): `O(n)` ([`grid`](super::grid)).
 //! 2. Gather positions (and velocities, when the law or the damping reads
-//!    them) in the grid's sorted order, for locality.
+//!    them) in the grid's sorted order, for locality, in the same pass.
 //! 3. For every pair within the cutoff, with `a` the lower particle index,
 //!    compute `[f_a, f_b]` from the law, plus the optional damping along
 //!    the line of centres,
@@ -16,16 +16,18 @@
 //!    ```
 //!
 //!    (the dissipative part of dissipative-particle-dynamics, without its
-//!    noise), and add them into accumulators in sorted order. The pairs are
-//!    visited slab by slab in two phases (even slabs, then odd slabs); the
-//!    slabs of a phase write to disjoint accumulators and run in parallel.
-//! 4. Add the accumulators into the system's forces.
+//!    noise), and add them into accumulators in sorted order: the layer
+//!    accumulator, or the carry of a particle in the next layer (see the
+//!    grid's "Slabs"). The slabs write to disjoint accumulators and all run
+//!    in parallel.
+//! 4. Add each particle's layer sum plus carry into the system's forces (in
+//!    parallel: the sorted order is a permutation of the particles).
 //!
 //! Every accumulator receives its terms in an order fixed by the positions,
 //! so the forces are bit-identical whatever the number of threads (the
-//! system's [`Threads`](crate::parallel::Threads) setting). Each pair is evaluated once and `f_b = −f_a` holds exactly
-//! for radial laws: the total force is zero up to the rounding of the sums,
-//! and momentum is conserved.
+//! system's [`Threads`](crate::parallel::Threads) setting). Each pair is
+//! evaluated once and `f_b = −f_a` holds exactly for radial laws: the total
+//! force is zero up to the rounding of the sums, and momentum is conserved.
 //!
 //! Buffers live in the group's cache ([`PairCache`]); after the first
 //! evaluation nothing is allocated unless the scene grows. A scene without
@@ -137,7 +139,7 @@ impl<L: PairLaw> PairForce<L> {
         match self.finder {
             PairFinder::Grid => {
                 let mut grid = SpatialGrid::new();
-                grid.rebuild(Par::SEQUENTIAL, ctx.x, self.subset(), self.cutoff());
+                grid.rebuild(Par::SEQUENTIAL, ctx.x, None, self.subset(), self.cutoff());
                 grid.for_each_pair(to_pair);
             }
             PairFinder::BruteForce => {
@@ -166,35 +168,29 @@ impl<L: PairLaw> PairForce<L> {
         if self.finder == PairFinder::BruteForce {
             return self.evaluate_brute(ctx, f);
         }
-        let PairScratch { grid, vel, acc } = slot;
-        grid.rebuild(par, ctx.x, self.subset(), self.cutoff());
-        let n = grid.order.len();
+        let PairScratch { grid, acc, carry } = slot;
         let read_v = self.reads_velocity();
+        let v = read_v.then_some(ctx.v);
+        grid.rebuild(par, ctx.x, v, self.subset(), self.cutoff());
+        let n = grid.order.len();
         let order = &grid.order;
         acc.resize(n, Vec3::zeros());
-        if read_v {
-            vel.resize(n, Vec3::zeros());
-            parallel::for_chunks(par, [&mut vel[..], &mut acc[..]], BLOCK, &|base, [v, a]| {
-                for (k, vk) in v.iter_mut().enumerate() {
-                    *vk = ctx.v[order[base + k] as usize];
-                }
-                a.fill(Vec3::zeros());
-            });
-        } else {
-            threads::map_into(par, acc, |_| Vec3::zeros());
-        }
+        carry.resize(n, Vec3::zeros());
+        let out = [&mut acc[..], &mut carry[..]];
+        parallel::for_chunks(par, out, BLOCK, &|_, [a, c]| {
+            a.fill(Vec3::zeros());
+            c.fill(Vec3::zeros());
+        });
 
         let grid = &*grid;
-        let vel = &vel[..];
+        let vel = &grid.vel[..];
         let (law, c, t) = (&self.law, self.damping, ctx.t);
-        let kernel = |slab: &Slab, out: &mut [Vec3], base: usize| {
-            let (pos, order) = (&grid.pos, &grid.order);
-            grid.visit_slab(slab, |i, j, d, r2| {
-                let (a, b, d) = if order[i] < order[j] {
-                    (i, j, *d)
-                } else {
-                    (j, i, -*d)
-                };
+        let kernel = |slab: &Slab, own: &mut [Vec3], next: &mut [Vec3]| {
+            let (own_lo, next_lo) = (slab.own.lo as usize, slab.next.lo as usize);
+            let pos = &grid.pos;
+            grid.visit_slab(slab, |i, j, d, r2, in_next| {
+                let swap = order[j] < order[i];
+                let (a, b, d) = if swap { (j, i, -*d) } else { (i, j, *d) };
                 let pair = Pair {
                     xa: pos[a],
                     xb: pos[b],
@@ -210,16 +206,20 @@ impl<L: PairLaw> PairForce<L> {
                     fa += g;
                     fb -= g;
                 }
-                out[a - base] += fa;
-                out[b - base] += fb;
+                let (fi, fj) = if swap { (fb, fa) } else { (fa, fb) };
+                own[i - own_lo] += fi;
+                if in_next {
+                    next[j - next_lo] += fj;
+                } else {
+                    own[j - own_lo] += fj;
+                }
             });
         };
-        for phase in 0..2 {
-            // Slabs phase, phase + 2, … of the list.
-            let count = grid.slabs.len().saturating_sub(phase).div_ceil(2);
-            run_phase(par, &grid.slabs, phase, 0, count, acc, 0, &kernel);
+        if let Some(first) = grid.slabs.first() {
+            let next = &mut carry[first.next.lo as usize..];
+            run_slabs(par, &grid.slabs, acc, next, &kernel);
         }
-        let acc = &acc[..];
+        let (acc, carry) = (&acc[..], &carry[..]);
         if self.subset().is_none() {
             // `order` is a permutation of the particles: each force is
             // written by one task.
@@ -229,42 +229,41 @@ impl<L: PairLaw> PairForce<L> {
                     // SAFETY: `order` holds every particle exactly once
                     // (the sorted items of `0..n`), so no two tasks touch
                     // one element.
-                    unsafe { out.update(order[k] as usize, |fk| fk + acc[k]) };
+                    unsafe { out.update(order[k] as usize, |fk| fk + (acc[k] + carry[k])) };
                 }
             });
         } else {
-            for (k, fk) in acc.iter().enumerate() {
-                f[order[k] as usize] += fk;
+            for k in 0..n {
+                f[order[k] as usize] += acc[k] + carry[k];
             }
         }
     }
 }
 
-/// Run the `kernel` of the slabs `phase + 2m`, `m ∈ [lo, hi)`, whose write
-/// ranges are disjoint; `out` holds the accumulators from sorted position
-/// `base` on.
-#[allow(clippy::too_many_arguments)] // a recursion carrying its split state
-fn run_phase<K: Fn(&Slab, &mut [Vec3], usize) + Sync>(
+/// Run the `kernel` of every slab of `slabs`, in parallel when `par` is:
+/// `own` holds the accumulators of the sorted particles from the first
+/// slab's `own.lo` on, `next` the carry accumulators from its `next.lo` on.
+/// Each slab writes only inside its own two ranges, which are disjoint from
+/// every other slab's (see [`Slab`]).
+fn run_slabs<K: Fn(&Slab, &mut [Vec3], &mut [Vec3]) + Sync>(
     par: Par,
     slabs: &[Slab],
-    phase: usize,
-    lo: usize,
-    hi: usize,
-    out: &mut [Vec3],
-    base: usize,
+    own: &mut [Vec3],
+    next: &mut [Vec3],
     kernel: &K,
 ) {
-    match hi - lo {
+    match slabs.len() {
         0 => {}
-        1 => kernel(&slabs[phase + 2 * lo], out, base),
-        _ => {
-            let mid = lo + (hi - lo) / 2;
-            let split = slabs[phase + 2 * mid].write.lo as usize;
-            let (left, right) = out.split_at_mut(split - base);
+        1 => kernel(&slabs[0], own, next),
+        len => {
+            let mid = len / 2;
+            let (first, split) = (&slabs[0], &slabs[mid]);
+            let (own_l, own_r) = own.split_at_mut((split.own.lo - first.own.lo) as usize);
+            let (next_l, next_r) = next.split_at_mut((split.next.lo - first.next.lo) as usize);
             parallel::join(
                 par,
-                || run_phase(par, slabs, phase, lo, mid, left, base, kernel),
-                || run_phase(par, slabs, phase, mid, hi, right, split, kernel),
+                || run_slabs(par, &slabs[..mid], own_l, next_l, kernel),
+                || run_slabs(par, &slabs[mid..], own_r, next_r, kernel),
             );
         }
     }
@@ -301,9 +300,12 @@ fn line_damping_jacobian(pair: &Pair, c: f64) -> (Matrix3<f64>, Matrix3<f64>) {
 /// The buffers of one [`PairForce`] of a group.
 #[derive(Debug, Default)]
 struct PairScratch {
+    /// The grid, with positions and (when read) velocities in sorted order.
     grid: SpatialGrid,
-    vel: Vec<Vec3>,
+    /// Accumulators of the pairs within a layer, in sorted order.
     acc: Vec<Vec3>,
+    /// Accumulators of the pairs reaching into the next layer.
+    carry: Vec<Vec3>,
 }
 
 /// The cache of a group of [`PairForce`]s: one grid and its buffers per

@@ -59,12 +59,16 @@
 //!
 //! A cell's pairs touch particles of its own layer (major coordinate `M`) and
 //! of layer `M + 1`. The layers are grouped into slabs of about
-//! [`SLAB_PARTICLES`] particles; slab `k` writes only to sorted particles from
-//! its own first one to the end of the layer after its last (when that layer is
-//! adjacent), within `[start(k), start(k + 2))`. The slabs at even positions
-//! therefore write to disjoint ranges and run in parallel, then those at odd
-//! positions: each accumulator receives its terms in the same order whatever
-//! the number of threads, and the slab layout depends only on the positions.
+//! [`SLAB_PARTICLES`] particles (whole layers). Every particle has two
+//! accumulators: one for the terms of pairs within its layer, one (the *carry*)
+//! for the terms of pairs reaching it from the layer before. Slab `k` writes
+//! the first kind only for its own particles, and the carry only for the layers
+//! after each of its layers: from the end of its first layer to the end of the
+//! layer after its last. Both ranges are disjoint from every other slab's, so
+//! all slabs run at once, with no phase or barrier; each accumulator receives
+//! its terms in cell order, from one slab, whatever the number of threads and
+//! even whatever the slab cut. A particle's force is then its layer sum plus
+//! its carry, in that order.
 //!
 //! # Parallel build
 //!
@@ -126,8 +130,12 @@ pub(crate) struct Cell {
 pub(crate) struct Slab {
     /// The slab's cells, as indices into the cell list.
     pub cells: Span,
-    /// The sorted particles its pairs may write to.
-    pub write: Span,
+    /// The sorted particles of its cells.
+    pub own: Span,
+    /// The sorted particles its pairs reach in the layer after each of its
+    /// layers (`next` pairs of [`SpatialGrid::visit_slab`]): from the end
+    /// of its first layer to the end of the layer after its last one.
+    pub next: Span,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -184,6 +192,8 @@ pub struct SpatialGrid {
     pub(crate) order: Vec<u32>,
     /// Positions in sorted order.
     pub(crate) pos: Vec<Vec3>,
+    /// Velocities in sorted order, when the build was asked for them.
+    pub(crate) vel: Vec<Vec3>,
     /// Cell coordinates of each cell, permuted to (minor, middle, major).
     keys: Vec<[i64; 3]>,
     pub(crate) cells: Vec<Cell>,
@@ -201,7 +211,7 @@ impl SpatialGrid {
     pub fn build(&mut self, x: &[Vec3], cutoff: f64) -> Result<(), SimError> {
         check_cutoff("spatial grid", cutoff)?;
         check_count(x.len())?;
-        self.rebuild(Par::SEQUENTIAL, x, None, cutoff);
+        self.rebuild(Par::SEQUENTIAL, x, None, None, cutoff);
         Ok(())
     }
 
@@ -221,7 +231,7 @@ impl SpatialGrid {
                 len: x.len(),
             });
         }
-        self.rebuild(Par::SEQUENTIAL, x, Some(subset), cutoff);
+        self.rebuild(Par::SEQUENTIAL, x, None, Some(subset), cutoff);
         Ok(())
     }
 
@@ -240,7 +250,7 @@ impl SpatialGrid {
     /// `d = x_a − x_b` and `r² = |d|²`, in the grid's deterministic order.
     pub fn for_each_pair(&self, mut visit: impl FnMut(usize, usize, Vec3, f64)) {
         for slab in &self.slabs {
-            self.visit_slab(slab, |i, j, d, r2| {
+            self.visit_slab(slab, |i, j, d, r2, _| {
                 let (a, b) = (self.order[i] as usize, self.order[j] as usize);
                 if a < b {
                     visit(a, b, *d, r2);
@@ -259,10 +269,16 @@ impl SpatialGrid {
         out
     }
 
-    /// Call `visit(i, j, d, r²)` for every pair of the slab within the
-    /// cutoff; `i < j` are sorted positions, `d = pos[i] − pos[j]`.
+    /// Call `visit(i, j, d, r², next)` for every pair of the slab within
+    /// the cutoff; `i < j` are sorted positions, `d = pos[i] − pos[j]`; `i`
+    /// lies in the slab's cells, and `j` in the same layer as `i`, or in
+    /// the next layer when `next` (a row at major offset `+1`).
     #[inline]
-    pub(crate) fn visit_slab(&self, slab: &Slab, mut visit: impl FnMut(usize, usize, &Vec3, f64)) {
+    pub(crate) fn visit_slab(
+        &self,
+        slab: &Slab,
+        mut visit: impl FnMut(usize, usize, &Vec3, f64, bool),
+    ) {
         let h2 = self.h2;
         let pos = &self.pos[..];
         for cell in &self.cells[slab.cells.lo as usize..slab.cells.hi as usize] {
@@ -276,12 +292,15 @@ impl SpatialGrid {
                     (r2.lo as usize, r2.hi as usize),
                     (r3.lo as usize, r3.hi as usize),
                 ];
-                for (lo, hi) in ranges {
+                for (r, (lo, hi)) in ranges.into_iter().enumerate() {
+                    // Ranges 0 and 1 (the minor neighbour, row (+1, 0)) are
+                    // in the layer of `i`, the other rows in the next one.
+                    let next = r >= 2;
                     for (j, xj) in pos[lo..hi].iter().enumerate() {
                         let d = xi - xj;
                         let q = d.x * d.x + d.y * d.y + d.z * d.z;
                         if q < h2 {
-                            visit(i, lo + j, &d, q);
+                            visit(i, lo + j, &d, q, next);
                         }
                     }
                 }
@@ -289,10 +308,18 @@ impl SpatialGrid {
         }
     }
 
-    /// Rebuild for `x` (all particles, or `subset`), splitting every pass
+    /// Rebuild for `x` (all particles, or `subset`), gathering the
+    /// velocities `v` in sorted order too when given, splitting every pass
     /// over threads when `par` is parallel (the result is the same either
     /// way: each pass's output is unique). Inputs are valid.
-    pub(crate) fn rebuild(&mut self, par: Par, x: &[Vec3], subset: Option<&[usize]>, cutoff: f64) {
+    pub(crate) fn rebuild(
+        &mut self,
+        par: Par,
+        x: &[Vec3],
+        v: Option<&[Vec3]>,
+        subset: Option<&[usize]>,
+        cutoff: f64,
+    ) {
         self.cutoff = cutoff;
         self.h2 = cutoff * cutoff;
         let n = subset.map_or(x.len(), <[usize]>::len);
@@ -386,7 +413,20 @@ impl SpatialGrid {
         });
         let order = &self.order;
         self.pos.resize(n, Vec3::zeros());
-        threads::map_into(par, &mut self.pos, |k| x[order[k] as usize]);
+        match v {
+            None => threads::map_into(par, &mut self.pos, |k| x[order[k] as usize]),
+            Some(v) => {
+                self.vel.resize(n, Vec3::zeros());
+                let out = [&mut self.pos[..], &mut self.vel[..]];
+                parallel::for_chunks(par, out, threads::BLOCK, &|base, [p, w]| {
+                    for (k, (pk, wk)) in p.iter_mut().zip(w).enumerate() {
+                        let o = order[base + k] as usize;
+                        *pk = x[o];
+                        *wk = v[o];
+                    }
+                });
+            }
+        }
 
         // Cells: runs of equal coordinates, as (minor, middle, major).
         let (m0, m1) = (mask(b0), mask(b1));
@@ -403,10 +443,19 @@ impl SpatialGrid {
                 [c[minor], c[middle], c[major]]
             }
         };
+        // Packed keys are equal exactly when the cells are.
+        let same = |a: &Item, b: &Item| {
+            if packed {
+                a.key == b.key
+            } else {
+                cell_of(a) == cell_of(b)
+            }
+        };
         find_cells(
             par,
             &self.items,
             &cell_of,
+            &same,
             &mut self.block_cells,
             &mut self.starts,
             &mut self.keys,
@@ -480,10 +529,8 @@ impl SpatialGrid {
         });
     }
 
-    /// Group the layers into slabs of about [`SLAB_PARTICLES`] particles.
-    /// A slab's pairs write to its own layers and to the next layer (rows
-    /// at major offset `+1`), so its write range ends where that layer
-    /// ends, when it is adjacent.
+    /// Group the layers into slabs of about [`SLAB_PARTICLES`] particles
+    /// (whole layers; module docs, "Slabs").
     fn cut_slabs(&mut self) {
         self.slabs.clear();
         let (keys, starts) = (&self.keys, &self.starts);
@@ -499,12 +546,13 @@ impl SpatialGrid {
         let mut first = 0usize;
         while first < count {
             let start = starts[first];
-            let mut end = layer_end(first);
+            let first_layer_end = layer_end(first);
+            let mut end = first_layer_end;
             while end < count && starts[end] - start < SLAB_PARTICLES as u32 {
                 end = layer_end(end);
             }
-            let last_layer = keys[end - 1][2];
-            let write_hi = if end < count && last_layer.checked_add(1) == Some(keys[end][2]) {
+            let adjacent = end < count && keys[end - 1][2].checked_add(1) == Some(keys[end][2]);
+            let next_hi = if adjacent {
                 starts[layer_end(end)]
             } else {
                 starts[end]
@@ -514,17 +562,20 @@ impl SpatialGrid {
                     lo: first as u32,
                     hi: end as u32,
                 },
-                write: Span {
+                own: Span {
                     lo: start,
-                    hi: write_hi,
+                    hi: starts[end],
+                },
+                next: Span {
+                    lo: starts[first_layer_end],
+                    hi: next_hi,
                 },
             });
             first = end;
         }
-        debug_assert!(self
-            .slabs
-            .windows(3)
-            .all(|w| w[0].write.hi <= w[2].write.lo));
+        debug_assert!(self.slabs.windows(2).all(|w| w[0].own.hi == w[1].own.lo
+            && w[0].next.lo <= w[0].next.hi
+            && w[0].next.hi <= w[1].next.lo));
     }
 }
 
@@ -536,6 +587,7 @@ fn find_cells(
     par: Par,
     items: &[Item],
     cell_of: &(impl Fn(&Item) -> [i64; 3] + Sync),
+    same: &(impl Fn(&Item, &Item) -> bool + Sync),
     block_cells: &mut Vec<u32>,
     starts: &mut Vec<u32>,
     keys: &mut Vec<[i64; 3]>,
@@ -543,7 +595,7 @@ fn find_cells(
     let n = items.len();
     let block = block_len(n);
     let blocks = n.div_ceil(block);
-    let opens_cell = |k: usize| k == 0 || cell_of(&items[k]) != cell_of(&items[k - 1]);
+    let opens_cell = |k: usize| k == 0 || !same(&items[k], &items[k - 1]);
     let range = |b: usize| b * block..((b + 1) * block).min(n);
     block_cells.resize(blocks + 1, 0);
     threads::map_blocks(par, &mut block_cells[..blocks], 1, |b| {
@@ -815,9 +867,9 @@ mod tests {
         for outlier in [false, true] {
             let x = cloud(20_000, outlier);
             let mut one = SpatialGrid::new();
-            one.rebuild(Par::SEQUENTIAL, &x, None, 0.03);
+            one.rebuild(Par::SEQUENTIAL, &x, None, None, 0.03);
             let mut two = SpatialGrid::new();
-            pool.install(|| two.rebuild(Par::new(true), &x, None, 0.03));
+            pool.install(|| two.rebuild(Par::new(true), &x, None, None, 0.03));
             assert!(one.stats().sort_passes > 0 && one.stats().slabs > 4);
             assert_eq!(one.order, two.order);
             assert_eq!(one.starts, two.starts);

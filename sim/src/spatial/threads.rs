@@ -13,7 +13,7 @@
 //!   added back to their particles, [`Scatter`]) write each element from
 //!   one task, at a place fixed by the data;
 //! * floating-point accumulators are never shared between threads: each is
-//!   owned by one task for a whole phase, and the order in which it
+//!   owned by one task for a whole evaluation, and the order in which it
 //!   receives its terms is fixed by the data (the grid's cell order and
 //!   slabs, see [`grid`](super::grid)), never by the schedule;
 //! * long sums (potential energy, [`tree_sum`]) use a fixed binary tree
