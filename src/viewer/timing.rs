@@ -32,6 +32,10 @@
 //! * `frame` = start of one `ui` to the next (wall clock, repaint
 //!   continuous while the simulation runs).
 //!
+//! `PHASESPACE_VIEWER_MSAA=N` (window option, any mode) asks for N-sample
+//! multisampling, off by default; `PHASESPACE_VIEWER_EGUI_ONLY=1` draws
+//! large scenes through egui meshes instead of the GL lines.
+//!
 //! `cpu` is eframe's own `frame.info().cpu_usage` (ui + tessellation + GL
 //! calls, without the swap) of the previous frame.
 

@@ -58,6 +58,12 @@ pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
         // software rendering ~15 % of the rasterisation of cloth-32, for
         // no visible difference in a scene of flat colours.
         dithering: false,
+        // Off by default (eframe's default too); PHASESPACE_VIEWER_MSAA=N
+        // asks for N samples, to measure what multisampling costs.
+        multisampling: std::env::var("PHASESPACE_VIEWER_MSAA")
+            .ok()
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or(0),
         ..Default::default()
     };
     eframe::run_native(
