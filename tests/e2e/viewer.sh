@@ -313,7 +313,9 @@ xdotool key --clearmodifiers space
 say "running: the screen changed in $changed pixels"
 if [ "${VIEWER_SHOT:-}" = "1" ]; then
     mkdir -p docs
-    convert "$work/running.png" -crop 1280x800+0+0 docs/viewer.png
+    # The window only (it sits at the top left of the screen).
+    eval "$(xdotool getwindowgeometry --shell "$window")"
+    convert "$work/running.png" -crop "${WIDTH}x${HEIGHT}+0+0" +repage docs/viewer.png
 fi
 # The saved scene runs headless too.
 "$bin" run "$scene" --duration 0.1 --out "$work/out" >/dev/null
