@@ -33,7 +33,8 @@
 //!   continuous while the simulation runs).
 //!
 //! `PHASESPACE_VIEWER_MSAA=N` (window option, any mode) asks for N-sample
-//! multisampling, off by default; `PHASESPACE_VIEWER_EGUI_ONLY=1` draws
+//! multisampling, off by default; `PHASESPACE_VIEWER_VSYNC=0` swaps without
+//! waiting for vertical sync; `PHASESPACE_VIEWER_EGUI_ONLY=1` draws
 //! large scenes through egui meshes instead of the GL lines.
 //!
 //! `cpu` is eframe's own `frame.info().cpu_usage` (ui + tessellation + GL

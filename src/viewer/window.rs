@@ -64,6 +64,12 @@ pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
             .ok()
             .and_then(|v| v.trim().parse().ok())
             .unwrap_or(0),
+        // PHASESPACE_VIEWER_VSYNC=0 swaps without waiting for the display
+        // (to measure the frame time without a cap).
+        glow_options: eframe::egui_glow::GlowConfiguration {
+            vsync: std::env::var_os("PHASESPACE_VIEWER_VSYNC").is_none_or(|v| v != "0"),
+            ..Default::default()
+        },
         ..Default::default()
     };
     eframe::run_native(
