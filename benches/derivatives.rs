@@ -4,7 +4,10 @@
 //! also the runtime's fused `eval` (C, J, Ċ) and `eval_second` (+ H, ∂Ċ/∂x).
 //! Inputs: coordinates uniform in [-1, 1], the parameter uniform in [0, 1],
 //! from xorshift64* seeded 0x9E3779B97F4A7C15; 256 input sets cycled;
-//! outputs written to a ring buffer through `black_box`.
+//! outputs written to a ring buffer through `black_box`. Timed by the CPU
+//! time of the benchmark thread (`support/thread_time.rs`), as
+//! `spring_force` is: the wall time on an idle machine, without the time
+//! spent waiting for a core on a loaded one.
 //!
 //! Targets (best of CasADi and SymPy, gcc -O3 -march=native, this machine):
 //! distance 2.8 / 5.5 / 18 ns, area 3.9 / 9.6 / 59 ns, dihedral 28 / 43 / 254 ns.
@@ -15,6 +18,10 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use phasespace::prelude::*;
 use std::hint::black_box;
+use thread_time::ThreadTime;
+
+#[path = "support/thread_time.rs"]
+mod thread_time;
 
 #[constraint]
 fn dist(a: Vec3, b: Vec3, r: f64) -> f64 {
@@ -124,7 +131,7 @@ macro_rules! bench_function_of {
     }};
 }
 
-fn derivatives(c: &mut Criterion) {
+fn derivatives(c: &mut Criterion<ThreadTime>) {
     let mut group = c.benchmark_group("derivatives");
     bench_function_of!(group, "dist", Dist, 2, r);
     bench_function_of!(group, "area", Area, 3, a0);
@@ -132,5 +139,9 @@ fn derivatives(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, derivatives);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().with_measurement(ThreadTime);
+    targets = derivatives
+}
 criterion_main!(benches);
