@@ -94,7 +94,7 @@ fn generated_distance_spring_equals_eq_1_on_random_states() {
 /// and constants.
 fn case(rng: &mut Rng, case: usize) -> ([Vec3; 2], [Vec3; 2], f64, f64, f64) {
     let a = rng.vec(2.0);
-    let offset = if case % 4 == 0 {
+    let offset = if case.is_multiple_of(4) {
         rng.vec(1.0) * 10f64.powf(rng.uniform(-9.0, -3.0))
     } else {
         rng.vec(2.0)
