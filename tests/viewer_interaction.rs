@@ -626,3 +626,72 @@ fn delete_renumbers_pair_particle_list() {
     assert_eq!(pair_on(h.state()), Some(vec![0, 2]));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// With a host's flat painter, a large scene (cloth-32: 5 826 springs)
+/// goes to it as one batch a frame: every spring as a line between its
+/// particles' screen positions, every free particle as a square (two
+/// triangles) centred on its screen position, all opaque; the fixed
+/// particles stay egui shapes.
+#[test]
+fn large_scene_goes_to_the_flat_painter() {
+    use phasespace::viewer::draw::{FlatBatch, FlatPainter};
+    use std::sync::{Arc, Mutex};
+    let batches: Arc<Mutex<Vec<FlatBatch>>> = Arc::default();
+    let sink = Arc::clone(&batches);
+    let painter: FlatPainter = Arc::new(move |_painter: &egui::Painter, batch: FlatBatch| {
+        sink.lock().unwrap().push(batch);
+    });
+    let model = phasespace::viewer::Model::cloth(32).unwrap();
+    let mut app = ViewerApp::new(model, None).unwrap();
+    app.set_flat_painter(Some(painter));
+    let mut h = harness(app);
+    h.step();
+    let batches = std::mem::take(&mut *batches.lock().unwrap());
+    assert!(!batches.is_empty(), "a frame hands the painter a batch");
+    let batch = batches.last().unwrap();
+    let app = h.state();
+    let springs: Vec<_> = app.model.springs().collect();
+    assert_eq!(springs.len(), 5826);
+    assert_eq!(
+        batch.lines.len(),
+        2 * springs.len(),
+        "two vertices a spring"
+    );
+    let near = |v: [f32; 2], p: Pos2| (v[0] - p.x).abs() < 1e-3 && (v[1] - p.y).abs() < 1e-3;
+    for (k, s) in springs.iter().enumerate() {
+        let (a, b) = (app.screen_of(s.a).unwrap(), app.screen_of(s.b).unwrap());
+        assert!(
+            near(batch.lines[2 * k].pos, a) && near(batch.lines[2 * k + 1].pos, b),
+            "spring {k} drawn between its particles"
+        );
+    }
+    let free: Vec<usize> = (0..app.model.particles().len())
+        .filter(|&i| app.model.particles()[i].control == Control::Free)
+        .collect();
+    assert!(free.len() < 1024, "the cloth has fixed particles");
+    assert_eq!(
+        batch.triangles.len(),
+        6 * free.len(),
+        "two triangles a free particle"
+    );
+    for (k, &i) in free.iter().enumerate() {
+        let quad = &batch.triangles[6 * k..6 * k + 6];
+        let (sx, sy) = quad
+            .iter()
+            .fold((0.0, 0.0), |(x, y), v| (x + v.pos[0], y + v.pos[1]));
+        let centre = Pos2::new(sx / 6.0, sy / 6.0);
+        let p = app.screen_of(i).unwrap();
+        assert!(
+            centre.distance(p) < 1e-3,
+            "particle {i}'s square centred on it"
+        );
+    }
+    assert!(
+        batch
+            .lines
+            .iter()
+            .chain(&batch.triangles)
+            .all(|v| v.color[3] == 255),
+        "opaque"
+    );
+}

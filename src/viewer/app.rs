@@ -411,6 +411,14 @@ impl ViewerApp {
         self.runner.running || self.gesture.is_some()
     }
 
+    /// Let the host draw large scenes' springs and free particles itself
+    /// (a [`FlatBatch`](super::draw::FlatBatch) a frame, handed to
+    /// `painter`, as the window does with GL lines); `None`: everything
+    /// through egui meshes (the default).
+    pub fn set_flat_painter(&mut self, painter: Option<super::draw::FlatPainter>) {
+        self.flat_painter = painter;
+    }
+
     /// The view rectangle of the last frame, once one was drawn.
     pub fn view_rect(&self) -> Option<egui::Rect> {
         self.view_rect

@@ -82,7 +82,7 @@ pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
                 std::env::var_os("PHASESPACE_VIEWER_EGUI_ONLY").is_some_and(|v| v != "0");
             if let (Some(gl), false) = (&cc.gl, egui_only) {
                 match super::gl_flat::flat_painter(gl) {
-                    Ok(p) => app.flat_painter = Some(p),
+                    Ok(p) => app.set_flat_painter(Some(p)),
                     Err(e) => eprintln!("viewer: GL lines unavailable ({e}), drawing with egui"),
                 }
             }
