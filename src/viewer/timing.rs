@@ -34,7 +34,9 @@
 //!
 //! `PHASESPACE_VIEWER_MSAA=N` (window option, any mode) asks for N-sample
 //! multisampling, off by default; `PHASESPACE_VIEWER_VSYNC=0` swaps without
-//! waiting for vertical sync; `PHASESPACE_VIEWER_EGUI_ONLY=1` draws
+//! waiting for vertical sync; `PHASESPACE_VIEWER_FEATHER=0/1` turns egui's
+//! anti-aliasing feather off/on (default: off under software rendering);
+//! `PHASESPACE_VIEWER_EGUI_ONLY=1` draws
 //! large scenes through egui meshes instead of the GL lines.
 //!
 //! `cpu` is eframe's own `frame.info().cpu_usage` (ui + tessellation + GL
