@@ -13,8 +13,8 @@
 //! * **Structure of arrays.** Positions and velocities are transposed once
 //!   per evaluation into `x, y, z` arrays; inside a run every load is then
 //!   a contiguous slice and the loop over a chunk of 8 springs has no
-//!   dependence between lanes, so it vectorises (AVX-512 or AVX2 chosen at
-//!   run time, portable code otherwise).
+//!   dependence between lanes, so it vectorises (explicit AVX-512 or AVX2
+//!   code chosen at run time, portable code otherwise).
 //! * **Scatter.** A piece's forces (at most 64 springs) are added to its
 //!   `a` particles, then subtracted from its `b` particles, in two
 //!   contiguous updates. Within a chunk the `a` indices are distinct and so
@@ -44,14 +44,16 @@
 //!   estimate `rsqrt14` refined by two Newton steps
 //!   `y ← y (3 − |l|² y²)/2` (relative error `2⁻¹⁴ → 2⁻²⁸ → ≈ 2⁻⁵³`),
 //!   instead of a square root and a division, which would bound the kernel
-//!   by their latency. The force then agrees with the scalar law to a few
-//!   units in the last place, not bit for bit; the portable path uses
+//!   by their latency. On AVX2 (no double-precision estimate) the law is
+//!   rearranged so that the square root and the division run side by side
+//!   (see [`super::avx2`]). The force then agrees with the scalar law to a
+//!   few units in the last place, not bit for bit; the portable path uses
 //!   `1/√|l|²` exactly as the scalar law. Either way the order of summation
 //!   into a particle differs from the scalar loop's.
 
-#[cfg(target_arch = "x86_64")]
-use super::avx512;
 use super::DampedSpring;
+#[cfg(target_arch = "x86_64")]
+use super::{avx2, avx512};
 use crate::force::ForceContext;
 use crate::parallel::{self, Par, SlabSchedule, Sweep};
 use crate::Vec3;
@@ -82,7 +84,7 @@ const MIN_MEAN_RUN: usize = 8;
 
 /// Longest piece of a run after [`SpringCache::order_for_locality`], a
 /// multiple of [`LANES`].
-const PIECE: usize = 64;
+pub(super) const PIECE: usize = 64;
 
 /// Springs per chunk: one AVX-512 register of `f64`.
 pub(super) const LANES: usize = 8;
@@ -295,7 +297,9 @@ pub(super) enum Isa {
     /// steps, fused multiply-adds, masked tails, scatter in registers.
     #[cfg(target_arch = "x86_64")]
     Avx512,
-    /// The portable code compiled with AVX2 (256-bit vectors).
+    /// Explicit 256-bit code ([`super::avx2`]): the single-precision
+    /// estimate of `1/√q` and Newton steps, fused multiply-adds, register
+    /// shifts for the near springs.
     #[cfg(target_arch = "x86_64")]
     Avx2,
     /// The portable code for the baseline instruction set.
@@ -316,7 +320,9 @@ impl Isa {
             if crate::layout::avx512::available() {
                 isas.push(Isa::Avx512);
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
                 isas.push(Isa::Avx2);
             }
         }
@@ -586,17 +592,12 @@ fn tile(isa: Isa, runs: &[Run], items: &[u32], st: &State, base: usize, out: Out
         // state arrays are padded by LANES (SpringCache::apply_with).
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => unsafe { avx512::tile(runs, items, st, base, out) },
-        // SAFETY: Isa::Avx2 is only chosen with AVX2 present.
+        // SAFETY: Isa::Avx2 is only chosen with AVX2 and FMA present; the
+        // state arrays are padded by LANES ≥ 4.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { tile_avx2(runs, items, st, base, out) },
+        Isa::Avx2 => unsafe { avx2::tile(runs, items, st, base, out) },
         Isa::Portable => pieces(runs, items, st, base, out),
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn tile_avx2(runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
-    pieces(runs, items, st, base, out)
 }
 
 /// The portable kernel: each piece computed [`LANES`] springs at a time
@@ -808,6 +809,44 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_zero_length_spring_gives_a_non_finite_force_on_every_kernel() {
+        // The scalar law's singular point (the direction of a zero vector)
+        // must not become a finite number in a fast kernel: the system
+        // refuses non-finite forces (SimError::SingularForce).
+        let n = 17;
+        let (mut x, v, springs) = grid(n, false);
+        let p = 8 * n + 8;
+        x[p + 1] = x[p];
+        let mass = vec![1.0; x.len()];
+        let ctx = ForceContext {
+            x: &x,
+            v: &v,
+            mass: &mass,
+            t: 0.0,
+        };
+        let mut cache = SpringCache::default();
+        DampedSpring::prepare(&springs, &mut cache);
+        assert!(cache.batched);
+        for isa in Isa::available() {
+            let mut f = vec![Vec3::zeros(); x.len()];
+            cache.apply_with(isa, &springs, &ctx, &mut f);
+            for i in [p, p + 1] {
+                assert!(
+                    f[i].iter().any(|c| !c.is_finite()),
+                    "{isa:?}: particle {i} got the finite force {:?}",
+                    f[i]
+                );
+            }
+            let finite = f.iter().filter(|f| f.iter().all(|c| c.is_finite())).count();
+            assert_eq!(
+                finite,
+                x.len() - 2,
+                "{isa:?}: only the two ends are singular"
+            );
         }
     }
 }

@@ -24,6 +24,8 @@
 //! [`SimError::SingularForce`](crate::SimError::SingularForce).
 
 #[cfg(target_arch = "x86_64")]
+mod avx2;
+#[cfg(target_arch = "x86_64")]
 mod avx512;
 mod batch;
 
