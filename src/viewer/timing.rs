@@ -34,8 +34,8 @@
 //!
 //! `PHASESPACE_VIEWER_MSAA=N` (window option, any mode) asks for N-sample
 //! multisampling, off by default; `PHASESPACE_VIEWER_VSYNC=0` swaps without
-//! waiting for vertical sync; `PHASESPACE_VIEWER_FEATHER=0/1` turns egui's
-//! anti-aliasing feather off/on (default: off under software rendering);
+//! waiting for vertical sync; `PHASESPACE_VIEWER_FEATHER=0` turns egui's
+//! anti-aliasing feather off (on by default);
 //! `PHASESPACE_VIEWER_EGUI_ONLY=1` draws
 //! large scenes through egui meshes instead of the GL lines.
 //!

@@ -86,18 +86,17 @@ pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
                     Err(e) => eprintln!("viewer: GL lines unavailable ({e}), drawing with egui"),
                 }
             }
-            // Under software rendering (Mesa's llvmpipe, softpipe) egui's
-            // anti-aliasing feather — a thin extra strip of triangles along
-            // every shape edge — is ~15 % of cloth-32's frame; there it is
-            // off (edges one pixel harder). PHASESPACE_VIEWER_FEATHER=0/1
-            // chooses either way.
-            let feathering = match std::env::var("PHASESPACE_VIEWER_FEATHER").ok().as_deref() {
-                Some("0") => false,
-                Some(_) => true,
-                None => !cc.gl.as_ref().is_some_and(|gl| software_renderer(gl)),
-            };
-            cc.egui_ctx
-                .tessellation_options_mut(|o| o.feathering = feathering);
+            // egui's anti-aliasing feather (a thin extra strip of
+            // triangles along every shape edge) costs ~20 % of cloth-32's
+            // CPU per frame under llvmpipe (main 11.3 vs 9.6 ms, llvmpipe
+            // 16.9 vs 13.8 ms, medians of 7 runs at load 6-9), but without
+            // it egui's thin lines (the energy plot's) break up into dots
+            // at every sharp turn: it stays on; PHASESPACE_VIEWER_FEATHER=0
+            // turns it off on a slow machine.
+            if std::env::var_os("PHASESPACE_VIEWER_FEATHER").is_some_and(|v| v == "0") {
+                cc.egui_ctx
+                    .tessellation_options_mut(|o| o.feathering = false);
+            }
             let timing = FrameTiming::from_env();
             Ok(Box::new(Window { app, timing }))
         }),
@@ -105,15 +104,4 @@ pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
     .map_err(|e| ViewerError::Window {
         message: e.to_string(),
     })
-}
-
-/// Whether the GL context renders in software (Mesa's llvmpipe, softpipe,
-/// swrast), by its renderer string.
-fn software_renderer(gl: &eframe::glow::Context) -> bool {
-    use eframe::glow::HasContext as _;
-    // SAFETY: a plain string query on the current context.
-    let renderer = unsafe { gl.get_parameter_string(eframe::glow::RENDERER) }.to_lowercase();
-    ["llvmpipe", "softpipe", "swrast", "software"]
-        .iter()
-        .any(|s| renderer.contains(s))
 }
