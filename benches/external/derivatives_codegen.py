@@ -1,0 +1,166 @@
+"""Generate C for the behaviour functions of shared/scenes/README.md §4 with
+SymPy and with CasADi, three variants each.
+
+Functions (x = concatenated particle coordinates, p = the scalar parameter):
+  dist(a, b)          C = |a - b| - p                                  x in R^6
+  area(a, b, c)       C = 0.5 |(b - a) x (c - a)| - p                  x in R^9
+  dihedral(a,b,c,d)   b1 = b-a, b2 = c-b, b3 = d-c, n1 = b1 x b2,
+                      n2 = b2 x b3, m1 = n1 x (b2/|b2|),
+                      C = atan2(m1.n2, n1.n2) - p                      x in R^12
+Variants: val (C); vg (C, dC/dx); vgh (C, dC/dx, d2C/dx2 dense row-major).
+
+Output (in --out, default ./gen):
+  sympy_funcs.c   void sympy_<f>_<variant>(const double *x, double p,
+                  double *c, double *g, double *h)   (g, h unused as needed)
+                  sympy.cse (default optimizations) over all outputs of a
+                  variant, sympy.ccode for
+                  each temporary and output. The Hessian: the upper triangle
+                  is differentiated, each entry stored at (i, j) and (j, i).
+  casadi_funcs.c  CasADi SX functions casadi_<f>_<variant>(x, p) -> outputs,
+                  from casadi.gradient / casadi.hessian (dense output),
+                  casadi.cse applied, written by casadi.CodeGenerator.
+  casadi_funcs.h  its header.
+  funcs_meta.h    the list of functions and sizes for the harness.
+"""
+
+import argparse
+import os
+import time
+
+import casadi as ca
+import sympy as sp
+
+FUNCS = [("dist", 2), ("area", 3), ("dihedral", 4)]
+VARIANTS = ["val", "vg", "vgh"]
+
+
+# ----- the functions, written once for both tools -----------------------------
+
+def _sub(a, b):
+    return [a[i] - b[i] for i in range(3)]
+
+
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0]]
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def behaviour(name, pts, p, sqrt, atan2):
+    """C of function `name` on 3-vectors `pts` (lists) and parameter p."""
+    if name == "dist":
+        d = _sub(pts[0], pts[1])
+        return sqrt(_dot(d, d)) - p
+    if name == "area":
+        a, b, c = pts
+        n = _cross(_sub(b, a), _sub(c, a))
+        return 0.5 * sqrt(_dot(n, n)) - p
+    if name == "dihedral":
+        a, b, c, d = pts
+        b1, b2, b3 = _sub(b, a), _sub(c, b), _sub(d, c)
+        n1, n2 = _cross(b1, b2), _cross(b2, b3)
+        inv = 1 / sqrt(_dot(b2, b2))
+        m1 = _cross(n1, [b2[0] * inv, b2[1] * inv, b2[2] * inv])
+        return atan2(_dot(m1, n2), _dot(n1, n2)) - p
+    raise ValueError(name)
+
+
+# ----- SymPy -------------------------------------------------------------------
+
+def sympy_c(name, npts, variant):
+    """C source of one SymPy function (cse + ccode)."""
+    n = 3 * npts
+    xs = sp.symbols(f"x0:{n}")
+    p = sp.Symbol("p")
+    pts = [list(xs[3 * k:3 * k + 3]) for k in range(npts)]
+    c = behaviour(name, pts, p, sp.sqrt, sp.atan2)
+    outs = [("c[0]", c)]
+    if variant in ("vg", "vgh"):
+        g = [sp.diff(c, xi) for xi in xs]
+        outs += [(f"g[{i}]", g[i]) for i in range(n)]
+    hidx = []
+    if variant == "vgh":
+        for i in range(n):
+            for j in range(i, n):
+                outs.append((f"h[{i * n + j}]", sp.diff(g[i], xs[j])))
+                hidx.append((i, j))
+    temps, reduced = sp.cse([e for _, e in outs],
+                           symbols=sp.numbered_symbols("t"))
+    lines = [f"void sympy_{name}_{variant}(const double *restrict x, double p, "
+             "double *restrict c, double *restrict g, double *restrict h) {",
+             "  (void)g; (void)h;"]
+    for i in range(n):
+        lines.append(f"  const double x{i} = x[{i}];")
+    for sym, e in temps:
+        lines.append(f"  const double {sym} = {sp.ccode(e)};")
+    for (target, _), e in zip(outs, reduced):
+        lines.append(f"  {target} = {sp.ccode(e)};")
+    for i, j in hidx:
+        if i != j:
+            lines.append(f"  h[{j * n + i}] = h[{i * n + j}];")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+# ----- CasADi ------------------------------------------------------------------
+
+def casadi_function(name, npts, variant):
+    """The CasADi SX Function (x, p) -> outputs of the variant."""
+    n = 3 * npts
+    x = ca.SX.sym("x", n)
+    p = ca.SX.sym("p")
+    pts = [[x[3 * k + i] for i in range(3)] for k in range(npts)]
+    c = behaviour(name, pts, p, ca.sqrt, ca.atan2)
+    outs = [c]
+    if variant == "vg":
+        outs.append(ca.gradient(c, x))
+    elif variant == "vgh":
+        h, g = ca.hessian(c, x)
+        outs += [g, ca.densify(h)]
+    outs = ca.cse(outs)
+    return ca.Function(f"casadi_{name}_{variant}", [x, p], outs)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", default="gen")
+    args = ap.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+
+    t0 = time.perf_counter()
+    src = ["/* Generated by derivatives_codegen.py with SymPy "
+           f"{sp.__version__}. */", "#include <math.h>", ""]
+    for name, npts in FUNCS:
+        for v in VARIANTS:
+            src.append(sympy_c(name, npts, v))
+    with open(os.path.join(args.out, "sympy_funcs.c"), "w") as fh:
+        fh.write("\n".join(src))
+    t_sympy = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    cg = ca.CodeGenerator("casadi_funcs.c", {"with_header": True,
+                                             "casadi_real": "double",
+                                             "casadi_int": "long long int"})
+    meta = ["/* Generated by derivatives_codegen.py. */",
+            f"/* SymPy {sp.__version__}, CasADi {ca.__version__} */"]
+    for name, npts in FUNCS:
+        for v in VARIANTS:
+            f = casadi_function(name, npts, v)
+            assert f.sz_w() <= 4096 and f.sz_iw() <= 64, (f.sz_w(), f.sz_iw())
+            cg.add(f)
+            meta.append(f"/* casadi_{name}_{v}: sz_w={f.sz_w()} "
+                        f"n_instructions={f.n_instructions()} */")
+    cg.generate(args.out + os.sep)
+    t_casadi = time.perf_counter() - t0
+    meta.append(f'#define SYMPY_VERSION "{sp.__version__}"')
+    meta.append(f'#define CASADI_VERSION "{ca.__version__}"')
+    with open(os.path.join(args.out, "funcs_meta.h"), "w") as fh:
+        fh.write("\n".join(meta) + "\n")
+    print(f"sympy: {t_sympy:.1f} s, casadi: {t_casadi:.1f} s -> {args.out}/")
+
+
+if __name__ == "__main__":
+    main()
