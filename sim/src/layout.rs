@@ -231,6 +231,80 @@ pub(crate) mod avx512 {
     }
 }
 
+/// The same conversions for AVX2, four vectors (12 numbers, three
+/// registers) at a time.
+///
+/// Four consecutive vectors fill `r₀ = [x₀ y₀ z₀ x₁]`, `r₁ = [y₁ z₁ x₂ y₂]`,
+/// `r₂ = [z₂ x₃ y₃ z₃]`; [`load_soa4`](avx2::load_soa4) first pairs the
+/// 128-bit halves, `t₀ = [x₀ y₀ | x₂ y₂]`, `t₁ = [z₀ x₁ | z₂ x₃]`,
+/// `t₂ = [y₁ z₁ | y₃ z₃]` (two blends and a cross-half permutation), then
+/// takes each coordinate with one in-half shuffle of two of them;
+/// [`interleave4`](avx2::interleave4) runs the same steps backwards, and
+/// [`expand3`](avx2::expand3) repeats four per-vector numbers three times
+/// each. Callers must have checked [`avx2::available`].
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx2 {
+    use std::arch::x86_64::*;
+
+    /// `[x, y, z]` of the 4 vectors stored from `p` (12 numbers).
+    ///
+    /// # Safety
+    /// AVX2, and `p` valid for reading 12 numbers.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) unsafe fn load_soa4(p: *const f64) -> [__m256d; 3] {
+        // SAFETY: the caller guarantees 12 readable numbers.
+        let (r0, r1, r2) = unsafe {
+            (
+                _mm256_loadu_pd(p),
+                _mm256_loadu_pd(p.add(4)),
+                _mm256_loadu_pd(p.add(8)),
+            )
+        };
+        let t0 = _mm256_blend_pd::<0b1100>(r0, r1);
+        let t1 = _mm256_permute2f128_pd::<0x21>(r0, r2);
+        let t2 = _mm256_blend_pd::<0b1100>(r1, r2);
+        [
+            _mm256_shuffle_pd::<0b1010>(t0, t1),
+            _mm256_shuffle_pd::<0b0101>(t0, t2),
+            _mm256_shuffle_pd::<0b1010>(t1, t2),
+        ]
+    }
+
+    /// The three registers `r₀, r₁, r₂` holding the 4 vectors `[x, y, z]`
+    /// in storage order.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) fn interleave4([x, y, z]: [__m256d; 3]) -> [__m256d; 3] {
+        let t0 = _mm256_shuffle_pd::<0b0000>(x, y);
+        let t1 = _mm256_shuffle_pd::<0b1010>(z, x);
+        let t2 = _mm256_shuffle_pd::<0b1111>(y, z);
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t1),
+            _mm256_blend_pd::<0b1100>(t2, t0),
+            _mm256_permute2f128_pd::<0x31>(t1, t2),
+        ]
+    }
+
+    /// Four per-vector numbers `w₀…w₃`, each repeated three times, as
+    /// three registers aligned with the storage of 4 vectors.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) fn expand3(w: __m256d) -> [__m256d; 3] {
+        [
+            _mm256_permute4x64_pd::<0b01_00_00_00>(w),
+            _mm256_permute4x64_pd::<0b10_10_01_01>(w),
+            _mm256_permute4x64_pd::<0b11_11_11_10>(w),
+        ]
+    }
+
+    /// Whether the CPU has AVX2 and FMA (cached by the standard library).
+    #[inline]
+    pub(crate) fn available() -> bool {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -280,6 +354,48 @@ mod tests {
             let w = _mm512_loadu_pd([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0].as_ptr());
             for (k, r) in avx512::expand3(w).into_iter().enumerate() {
                 _mm512_storeu_pd(expanded[8 * k..].as_mut_ptr(), r);
+            }
+        }
+        assert_eq!(back, v);
+        for (c, coord) in coords.iter().enumerate() {
+            for (k, &e) in coord.iter().enumerate() {
+                assert_eq!(e, v[k][c], "coordinate {c} of vector {k}");
+            }
+        }
+        for (i, &e) in expanded.iter().enumerate() {
+            assert_eq!(e, (i / 3) as f64, "lane {i}");
+        }
+    }
+
+    /// The AVX2 permutations against the plain definition, as above for 4
+    /// vectors.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_transpositions_match_the_storage_order() {
+        use std::arch::x86_64::*;
+        if !avx2::available() {
+            return;
+        }
+        let v: Vec<Vec3> = (0..4)
+            .map(|k| Vec3::new(k as f64, 10.0 + k as f64, 20.0 + k as f64))
+            .collect();
+        let mut back = vec![Vec3::zeros(); 4];
+        let mut coords = [[0.0; 4]; 3];
+        let mut expanded = [0.0; 12];
+        // SAFETY: AVX2 and FMA were detected; every pointer covers 12
+        // numbers (4 for each coordinate).
+        unsafe {
+            let soa = avx2::load_soa4(flat(&v).as_ptr());
+            for (c, r) in coords.iter_mut().zip(soa) {
+                _mm256_storeu_pd(c.as_mut_ptr(), r);
+            }
+            let p = flat_mut(&mut back).as_mut_ptr();
+            for (k, r) in avx2::interleave4(soa).into_iter().enumerate() {
+                _mm256_storeu_pd(p.add(4 * k), r);
+            }
+            let w = _mm256_loadu_pd([0.0, 1.0, 2.0, 3.0].as_ptr());
+            for (k, r) in avx2::expand3(w).into_iter().enumerate() {
+                _mm256_storeu_pd(expanded[4 * k..].as_mut_ptr(), r);
             }
         }
         assert_eq!(back, v);

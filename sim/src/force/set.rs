@@ -33,6 +33,9 @@ fn init_uniform(gravity: &[Gravity], drag: &[Drag], mass: &[f64], v: &[Vec3], f:
             if crate::layout::avx512::available() {
                 // SAFETY: AVX-512F is present, checked just above.
                 done = unsafe { init_one_avx512(g, k, mass, flat(v), f) };
+            } else if crate::layout::avx2::available() {
+                // SAFETY: AVX2 and FMA are present, checked just above.
+                done = unsafe { init_one_avx2(g, k, mass, flat(v), f) };
             }
             let (f, v, mass) = (&mut f[3 * done..], &flat(v)[3 * done..], &mass[done..]);
             for ((f, v), m) in f.chunks_exact_mut(3).zip(v.chunks_exact(3)).zip(mass) {
@@ -90,6 +93,40 @@ unsafe fn init_one_avx512(g: [f64; 3], k: f64, mass: &[f64], v: &[f64], f: &mut 
                 let gm = _mm512_add_pd(zero, _mm512_mul_pd(gs[r], m[r]));
                 let drag = _mm512_mul_pd(_mm512_loadu_pd(v.as_ptr().add(at)), kk);
                 _mm512_storeu_pd(fp.add(at), _mm512_sub_pd(gm, drag));
+            }
+        }
+    }
+    full
+}
+
+/// [`init_one_avx512`] four particles at a time with AVX2.
+///
+/// # Safety
+/// AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn init_one_avx2(g: [f64; 3], k: f64, mass: &[f64], v: &[f64], f: &mut [f64]) -> usize {
+    use crate::layout::avx2::expand3;
+    use std::arch::x86_64::*;
+    let n = mass.len().min(v.len() / 3).min(f.len() / 3);
+    let full = n / 4 * 4;
+    // g repeated along the storage order, in the phase of each register.
+    let pattern = |first: usize| {
+        let c = |i: usize| g[(first + i) % 3];
+        _mm256_set_pd(c(3), c(2), c(1), c(0))
+    };
+    let gs = [pattern(0), pattern(1), pattern(2)];
+    let (kk, zero) = (_mm256_set1_pd(k), _mm256_setzero_pd());
+    let fp = f.as_mut_ptr();
+    for i in (0..full).step_by(4) {
+        // SAFETY: i + 4 ≤ n: 4 masses from i, 12 numbers from 3i.
+        unsafe {
+            let m = expand3(_mm256_loadu_pd(mass.as_ptr().add(i)));
+            for r in 0..3 {
+                let at = 3 * i + 4 * r;
+                let gm = _mm256_add_pd(zero, _mm256_mul_pd(gs[r], m[r]));
+                let drag = _mm256_mul_pd(_mm256_loadu_pd(v.as_ptr().add(at)), kk);
+                _mm256_storeu_pd(fp.add(at), _mm256_sub_pd(gm, drag));
             }
         }
     }

@@ -124,6 +124,11 @@ fn update(
         // SAFETY: AVX-512F is present, checked just above.
         return unsafe { update_avx512(x, v, f, w, h, xn, vn) };
     }
+    #[cfg(target_arch = "x86_64")]
+    if crate::layout::avx2::available() {
+        // SAFETY: AVX2 and FMA are present, checked just above.
+        return unsafe { update_avx2(x, v, f, w, h, xn, vn) };
+    }
     update_portable(x, v, f, w, h, xn, vn)
 }
 
@@ -196,6 +201,73 @@ unsafe fn update_avx512(
         }
     }
     let finite = _mm512_reduce_add_pd(check) == 0.0;
+    let tail = update_portable(
+        &x[full..n],
+        &v[full..n],
+        &f[full..n],
+        &w[full..n],
+        h,
+        &mut xn[full..n],
+        &mut vn[full..n],
+    );
+    finite && tail
+}
+
+/// [`update`] four particles at a time with AVX2 (three registers of each
+/// array, `h w` expanded by [`crate::layout::avx2`]), the same
+/// multiplications and additions as the portable loop (no fusion), the
+/// rest of the block by the portable loop.
+///
+/// # Safety
+/// AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn update_avx2(
+    x: &[Vec3],
+    v: &[Vec3],
+    f: &[Vec3],
+    w: &[f64],
+    h: f64,
+    xn: &mut [Vec3],
+    vn: &mut [Vec3],
+) -> bool {
+    use crate::layout::avx2::expand3;
+    use std::arch::x86_64::*;
+    let n = [x.len(), v.len(), f.len(), w.len(), xn.len(), vn.len()]
+        .into_iter()
+        .min()
+        .unwrap_or(0);
+    let full = n / 4 * 4;
+    let (xs, vs, fs) = (flat(x), flat(v), flat(f));
+    let (xns, vns) = (flat_mut(xn).as_mut_ptr(), flat_mut(vn).as_mut_ptr());
+    let hh = _mm256_set1_pd(h);
+    let zero = _mm256_setzero_pd();
+    let mut check = zero;
+    for k in (0..full).step_by(4) {
+        // SAFETY: k + 4 ≤ full ≤ n: 4 numbers from k in w, 12 from 3k in
+        // every coordinate view.
+        unsafe {
+            let hw = expand3(_mm256_mul_pd(hh, _mm256_loadu_pd(w.as_ptr().add(k))));
+            for (r, hw) in hw.into_iter().enumerate() {
+                let at = 3 * k + 4 * r;
+                let (xk, vk, fk) = (
+                    _mm256_loadu_pd(xs.as_ptr().add(at)),
+                    _mm256_loadu_pd(vs.as_ptr().add(at)),
+                    _mm256_loadu_pd(fs.as_ptr().add(at)),
+                );
+                let vc = _mm256_add_pd(vk, _mm256_mul_pd(fk, hw));
+                let xc = _mm256_add_pd(xk, _mm256_mul_pd(vc, hh));
+                _mm256_storeu_pd(vns.add(at), vc);
+                _mm256_storeu_pd(xns.add(at), xc);
+                // x · 0 is 0 for finite x and NaN otherwise.
+                check = _mm256_add_pd(check, _mm256_mul_pd(_mm256_add_pd(vc, xc), zero));
+            }
+        }
+    }
+    let mut lanes = [0.0; 4];
+    // SAFETY: 4 numbers.
+    unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), check) };
+    let finite = lanes.iter().sum::<f64>() == 0.0;
     let tail = update_portable(
         &x[full..n],
         &v[full..n],

@@ -46,6 +46,8 @@
 //! own it). The pieces were oriented `a < b` by [`super::batch`].
 
 use super::batch::{Out, Run, State, PIECE};
+use crate::layout::{self, avx2 as aos};
+use crate::Vec3;
 use std::arch::x86_64::*;
 
 /// Springs per chunk: one 256-bit register of `f64`.
@@ -282,5 +284,71 @@ unsafe fn far(run: &Run, st: &State, acc: [*mut f64; 3], a: usize, b: usize) {
                 sub(acc[c], b + k, n, s[c]);
             }
         }
+    }
+}
+
+/// Positions and velocities of a block of particles into coordinate
+/// arrays, and the block's coordinate accumulators zeroed.
+///
+/// # Safety
+/// AVX2 and FMA; every array of `soa` at least as long as `x` and `v`.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn transpose(x: &[Vec3], v: &[Vec3], soa: [&mut [f64]; 9]) {
+    let n = x.len().min(v.len());
+    assert!(soa.iter().all(|s| s.len() >= n), "short coordinate arrays");
+    let (xs, vs) = (layout::flat(x), layout::flat(v));
+    let p = soa.map(|s| s.as_mut_ptr());
+    let full = n / W * W;
+    let zero = _mm256_setzero_pd();
+    for k in (0..full).step_by(W) {
+        // SAFETY: 12 numbers from 3k in xs and vs, 4 from k in every array
+        // (k + 4 ≤ n).
+        unsafe {
+            let px = aos::load_soa4(xs.as_ptr().add(3 * k));
+            let pv = aos::load_soa4(vs.as_ptr().add(3 * k));
+            for c in 0..3 {
+                _mm256_storeu_pd(p[c].add(k), px[c]);
+                _mm256_storeu_pd(p[3 + c].add(k), pv[c]);
+                _mm256_storeu_pd(p[6 + c].add(k), zero);
+            }
+        }
+    }
+    for k in full..n {
+        for c in 0..3 {
+            // SAFETY: k < n ≤ every array's length.
+            unsafe {
+                *p[c].add(k) = x[k][c];
+                *p[3 + c].add(k) = v[k][c];
+                *p[6 + c].add(k) = 0.0;
+            }
+        }
+    }
+}
+
+/// `f += (fx, fy, fz)` over a block of particles.
+///
+/// # Safety
+/// AVX2 and FMA.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn add_back(f: &mut [Vec3], [fx, fy, fz]: [&[f64]; 3]) {
+    let n = f.len().min(fx.len()).min(fy.len()).min(fz.len());
+    let fs = layout::flat_mut(f);
+    let full = n / W * W;
+    for k in (0..full).step_by(W) {
+        // SAFETY: k + 4 ≤ n: 4 numbers from k in each coordinate array and
+        // 12 from 3k in fs.
+        unsafe {
+            let s = [fx, fy, fz].map(|a| _mm256_loadu_pd(a.as_ptr().add(k)));
+            let p = fs.as_mut_ptr().add(3 * k);
+            for (r, s) in aos::interleave4(s).into_iter().enumerate() {
+                let p = p.add(4 * r);
+                _mm256_storeu_pd(p, _mm256_add_pd(_mm256_loadu_pd(p), s));
+            }
+        }
+    }
+    for k in full..n {
+        fs[3 * k] += fx[k];
+        fs[3 * k + 1] += fy[k];
+        fs[3 * k + 2] += fz[k];
     }
 }

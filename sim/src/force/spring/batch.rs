@@ -297,9 +297,9 @@ pub(super) enum Isa {
     /// steps, fused multiply-adds, masked tails, scatter in registers.
     #[cfg(target_arch = "x86_64")]
     Avx512,
-    /// Explicit 256-bit code ([`super::avx2`]): the single-precision
-    /// estimate of `1/√q` and Newton steps, fused multiply-adds, register
-    /// shifts for the near springs.
+    /// Explicit 256-bit code ([`super::avx2`]): square root and division
+    /// side by side, fused multiply-adds, register shifts for the near
+    /// springs, transposition by in-register shuffles.
     #[cfg(target_arch = "x86_64")]
     Avx2,
     /// The portable code for the baseline instruction set.
@@ -320,9 +320,7 @@ impl Isa {
             if crate::layout::avx512::available() {
                 isas.push(Isa::Avx512);
             }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            if crate::layout::avx2::available() {
                 isas.push(Isa::Avx2);
             }
         }
@@ -533,6 +531,11 @@ fn transpose_block(isa: Isa, x: &[Vec3], v: &[Vec3], bufs: [&mut [f64]; 9]) {
         // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
         return unsafe { avx512::transpose(x, v, bufs) };
     }
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2 {
+        // SAFETY: Isa::Avx2 is only chosen with AVX2 and FMA present.
+        return unsafe { avx2::transpose(x, v, bufs) };
+    }
     let _ = isa;
     let [px, py, pz, vx, vy, vz, fx, fy, fz] = bufs;
     transpose(x, [px, py, pz]);
@@ -549,6 +552,11 @@ fn add_back_block(isa: Isa, f: &mut [Vec3], [fx, fy, fz]: [&[f64]; 3]) {
     if isa == Isa::Avx512 {
         // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
         return unsafe { avx512::add_back(f, [fx, fy, fz]) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2 {
+        // SAFETY: Isa::Avx2 is only chosen with AVX2 and FMA present.
+        return unsafe { avx2::add_back(f, [fx, fy, fz]) };
     }
     let _ = isa;
     for (fi, ((fx, fy), fz)) in f.iter_mut().zip(fx.iter().zip(fy).zip(fz)) {
