@@ -1,9 +1,11 @@
 //! Time per step of the cloth-N scene (shared/scenes §1), semi-implicit
 //! Euler, one thread: `cargo bench --bench cloth`.
 //!
-//! Reference figures on this machine (float64, the same scene): NVIDIA Warp
-//! and Taichi on CPU take 0.27–0.35 ms/step at N = 64 and 1.2–1.3 ms/step at
-//! N = 128.
+//! Reference figures (float64, the same scene): on the Intel/AVX-512
+//! machine the issue was written on, NVIDIA Warp and Taichi on CPU took
+//! 0.27–0.35 ms/step at N = 64 and 1.2–1.3 ms/step at N = 128. On a 2-core
+//! AMD Zen 3 (AVX2) they were measured side by side with ours by
+//! `benches/external/run_cloth.sh`; its README has the figures.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use phasespace::prelude::*;
