@@ -28,6 +28,8 @@
 //! whose particles advance together are vectorised across forces.
 
 #[cfg(target_arch = "x86_64")]
+mod avx2;
+#[cfg(target_arch = "x86_64")]
 mod avx512;
 mod batch;
 

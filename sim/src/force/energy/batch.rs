@@ -27,11 +27,16 @@
 //!   [`Lanes`](crate::constraint::Lanes)). The terms of slots less than 8
 //!   particles apart are summed in registers and added once (see
 //!   [`super::avx512::piece_add`]).
+//! * **Lanes, AVX2** ([`super::avx2`]). Four forces of a piece per
+//!   register through the same lane program, with the exact `√` and `/`
+//!   (on the AMD Zen 3 it was measured on, faster than the single-precision
+//!   estimate and Newton steps: see that module), so a lane computes the
+//!   bits of the lane program on `f64`; the terms go through the buffer
+//!   and the sweeps described next.
 //! * **Lanes, elsewhere.** Inside a piece every load is from a contiguous
 //!   slice (`x[p_i(0) + k]`, `v[p_i(0) + k]`) and the loop over `k` calls
 //!   the inlined generated `eval` with no dependence between iterations, so
-//!   the compiler vectorises it (AVX2: four forces per register, chosen at
-//!   run time). The generated code is plain `f64` arithmetic without fused
+//!   the compiler vectorises it. The generated code is plain `f64` arithmetic without fused
 //!   multiply-adds, and vector square roots and divisions are correctly
 //!   rounded, so a lane computes the same bits as the scalar `eval`. The
 //!   terms are kept in a small buffer and added afterwards in `N` sweeps,
@@ -39,7 +44,8 @@
 //!   sweep the particles are distinct and consecutive, and the sweeps run
 //!   one after the other, so they are correct when the ranges overlap (a
 //!   chain's `b` is the next link's `a`). A constraint without a lane
-//!   program (a hand-written [`Constraint`]) takes this path on AVX-512 too.
+//!   program (a hand-written [`Constraint`]) takes this path on AVX-512
+//!   and AVX2 too (compiled for AVX2 where the CPU has it).
 //! * **Threads.** Pieces are the items of a [`SlabSchedule`] (see
 //!   [`crate::parallel`]). A particle receives its terms in an order fixed
 //!   by the layout and the schedule, both functions of the forces alone,
@@ -246,11 +252,71 @@ fn constants<C: Constraint<N, D>, const N: usize, const D: usize>(
     key
 }
 
+/// The kernels of the pieces, chosen at run time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Kernel {
+    /// Eight forces per register by the lane program ([`super::avx512`]).
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+    /// Four forces per register by the lane program ([`super::avx2`]).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// The inlined scalar `eval` in a loop the compiler vectorises.
+    Portable,
+}
+
+impl Kernel {
+    /// The best this CPU has.
+    #[inline]
+    pub(super) fn best() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::layout::avx512::available() {
+                return Kernel::Avx512;
+            }
+            if super::avx2::available() {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Portable
+    }
+
+    /// Every kernel this CPU can run, best first (for the tests).
+    #[cfg(test)]
+    pub(super) fn available() -> Vec<Kernel> {
+        let mut kernels = Vec::with_capacity(3);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::layout::avx512::available() {
+                kernels.push(Kernel::Avx512);
+            }
+            if super::avx2::available() {
+                kernels.push(Kernel::Avx2);
+            }
+        }
+        kernels.push(Kernel::Portable);
+        kernels
+    }
+}
+
 /// The items `items` of one slab (singles first, in the plain loop, then
 /// pieces) into the window `f` of the accumulators
 /// that starts at particle `base`, with the kernel compiled for the best
 /// instruction set this CPU has.
 pub(super) fn tile<C: Constraint<N, D>, const N: usize, const D: usize>(
+    forces: &[EnergyForce<C, N, D>],
+    layout: &Layout<C, N, D>,
+    items: &[u32],
+    ctx: &ForceContext,
+    base: usize,
+    f: &mut [Vec3],
+) {
+    tile_on(Kernel::best(), forces, layout, items, ctx, base, f)
+}
+
+/// [`tile`] with `kernel`, which the CPU must have (see [`Kernel::best`]).
+pub(super) fn tile_on<C: Constraint<N, D>, const N: usize, const D: usize>(
+    kernel: Kernel,
     forces: &[EnergyForce<C, N, D>],
     layout: &Layout<C, N, D>,
     items: &[u32],
@@ -267,18 +333,15 @@ pub(super) fn tile<C: Constraint<N, D>, const N: usize, const D: usize>(
     if runs.is_empty() {
         return;
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { tile_avx512(forces, layout, runs, ctx, base, f) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { tile_avx2(forces, layout, runs, ctx, base, f) };
-        }
+    match kernel {
+        // SAFETY: Kernel::Avx512 is only chosen with AVX-512F present.
+        #[cfg(target_arch = "x86_64")]
+        Kernel::Avx512 => unsafe { tile_avx512(forces, layout, runs, ctx, base, f) },
+        // SAFETY: Kernel::Avx2 is only chosen with AVX2 present.
+        #[cfg(target_arch = "x86_64")]
+        Kernel::Avx2 => unsafe { tile_avx2(forces, layout, runs, ctx, base, f) },
+        Kernel::Portable => tile_with(forces, layout, runs, ctx, base, f),
     }
-    tile_with(forces, layout, runs, ctx, base, f)
 }
 
 /// The pieces `items` with the AVX-512 lane kernel ([`super::avx512`]),
@@ -309,6 +372,9 @@ unsafe fn tile_avx512<C: Constraint<N, D>, const N: usize, const D: usize>(
     }
 }
 
+/// The pieces `items` with the AVX2 lane kernel ([`super::avx2`]), or
+/// force by force (vectorised by the compiler for AVX2) where the
+/// constraint has no lane program.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn tile_avx2<C: Constraint<N, D>, const N: usize, const D: usize>(
@@ -319,7 +385,20 @@ unsafe fn tile_avx2<C: Constraint<N, D>, const N: usize, const D: usize>(
     base: usize,
     f: &mut [Vec3],
 ) {
-    tile_with(forces, layout, items, ctx, base, f)
+    let state = (
+        crate::layout::flat(ctx.x),
+        crate::layout::flat(ctx.v),
+        ctx.t,
+    );
+    for (j, &i) in items.iter().enumerate() {
+        let piece = &layout.pieces[i as usize];
+        // SAFETY: AVX2 (caller); the layout's pieces lie in the
+        // state, and the schedule gives each its window.
+        if !unsafe { super::avx2::piece_add(piece, forces, state, base, f) } {
+            // No lane program: force by force (for every piece).
+            return tile_with(forces, layout, &items[j..], ctx, base, f);
+        }
+    }
 }
 
 #[inline(always)]
@@ -569,6 +648,83 @@ mod tests {
             .collect();
         let layout = check(&pairs, &x, &v, 1e-14);
         assert!(layout.singles.len() > pairs.len() / 2);
+    }
+
+    /// Every kernel this CPU can run (AVX-512, AVX2, portable), chosen
+    /// explicitly, on chains `k → k + d` of distance springs (near slots
+    /// `d < 4` and `d < 8`, far slots, near-coincident links, per-force
+    /// and uniform constants, partial last chunks) against the
+    /// hand-written spring of eq. 1, the exact scalar law: every particle's
+    /// force to 1e-12 of the sum of its springs' magnitudes.
+    #[test]
+    fn every_kernel_matches_eq_1_on_chains() {
+        use crate::force::DampedSpring;
+        let mut rnd = rng(0x0123_4567_89AB_CDEF);
+        let n = 2_001;
+        let x: Vec<Vec3> = (0..n)
+            .map(|k| {
+                // Runs of three particles within 1e-6 of each other.
+                let jitter = if k % 7 < 3 { 1e-7 } else { 0.3 };
+                Vec3::new(k as f64 * 1e-7, 0.0, 0.0) + Vec3::new(rnd(), rnd(), rnd()) * jitter
+            })
+            .collect();
+        let v: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rnd(), rnd(), rnd()) * 3.0)
+            .collect();
+        let mass = vec![1.0; n];
+        let ctx = ForceContext {
+            x: &x,
+            v: &v,
+            mass: &mass,
+            t: 0.0,
+        };
+        for d in [1, 2, 3, 4, 5, 7, 8, 11] {
+            let mut hand = Vec::new();
+            let mut generated = Vec::new();
+            for k in 0..n - d {
+                let (r, ks, kd) = if (k / 64) % 2 == 0 {
+                    (0.2, 50.0, 0.5)
+                } else {
+                    (rnd().abs(), 100.0 * rnd().abs(), rnd().abs())
+                };
+                hand.push(DampedSpring::new(k, k + d, r, ks, kd));
+                generated.push(
+                    Distance {
+                        particles: [k, k + d],
+                        r,
+                    }
+                    .spring(ks, kd),
+                );
+            }
+            let mut expected = vec![Vec3::zeros(); n];
+            let mut magnitude = vec![0.0; n];
+            for s in &hand {
+                let [a, b] = s.particles;
+                let fa = s.force_on_a(&x[a], &x[b], &v[a], &v[b]);
+                expected[a] += fa;
+                expected[b] -= fa;
+                magnitude[a] += fa.norm();
+                magnitude[b] += fa.norm();
+            }
+            let layout = Layout::new(&generated);
+            assert!(layout.pieces.iter().any(|p| p.uniform));
+            assert!(layout.pieces.iter().any(|p| !p.uniform));
+            let items: Vec<u32> =
+                (0..(layout.pieces.len() + layout.singles.len()) as u32).collect();
+            for kernel in Kernel::available() {
+                let mut f = vec![Vec3::zeros(); n];
+                tile_on(kernel, &generated, &layout, &items, &ctx, 0, &mut f);
+                for i in 0..n {
+                    let err = (f[i] - expected[i]).norm();
+                    assert!(
+                        err <= 1e-12 * magnitude[i].max(f64::MIN_POSITIVE),
+                        "{kernel:?}, d = {d}, particle {i}: eq. 1 {:?}, batched {:?}",
+                        expected[i],
+                        f[i]
+                    );
+                }
+            }
+        }
     }
 
     #[test]
