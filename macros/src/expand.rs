@@ -27,6 +27,7 @@ use crate::emit::{emit, Program, Sources};
 use crate::ir::{Graph, Id};
 use crate::lanes::{emit_lanes, LaneProgram};
 use crate::parse;
+use crate::reassoc;
 use crate::signature::{self, Output, Signature};
 use proc_macro2::{Span, TokenStream};
 use quote::{quote, quote_spanned};
@@ -55,6 +56,7 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
     match (cx.check(), c) {
         (Ok(()), Some(c)) => {
             let derived = derive(&mut g, &c, sig.positions.len(), sig.time.is_some());
+            let derived = reassoc::second_order(&mut g, derived);
             let generated = generate(&args, &shape, &sig, &g, &derived);
             quote!(#original #generated)
         }

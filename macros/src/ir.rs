@@ -213,6 +213,12 @@ impl Graph {
         id
     }
 
+    /// The existing node equal to `node` as written (children in the order
+    /// the smart constructors intern them), without creating it.
+    pub fn find(&self, node: &Node) -> Option<Id> {
+        self.memo.get(node).copied()
+    }
+
     /// The value of a constant node.
     pub fn as_const(&self, id: Id) -> Option<f64> {
         match self.node(id) {

@@ -13,8 +13,9 @@
 //! simplify.rs   constant folding and algebraic identities, at construction
 //! diff.rs       derivative rules; reverse mode for J, forward over reverse for H
 //! derive.rs     C, J, Ċ, H, ∂Ċ/∂x as nodes of one graph
+//! reassoc.rs    the second derivatives' products re-formed, earliest-ready factors first
 //! emit.rs       topologically ordered `let`s of the live nodes, each computed once
-//! lanes.rs      the same program over a lane type (eval on 8 forces per AVX-512 register)
+//! lanes.rs      the same program over a lane type (eval on 8 forces per AVX-512 register, 4 per AVX2)
 //! expand.rs     the struct, the trait impl, the error fallback;  dump.rs  #[constraint(dump)]
 //! ```
 //!
@@ -81,6 +82,7 @@ mod expand;
 mod ir;
 mod lanes;
 mod parse;
+mod reassoc;
 mod signature;
 mod simplify;
 
