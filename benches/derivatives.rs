@@ -9,8 +9,14 @@
 //! `spring_force` is: the wall time on an idle machine, without the time
 //! spent waiting for a core on a loaded one.
 //!
-//! Targets (best of CasADi and SymPy, gcc -O3 -march=native, this machine):
-//! distance 2.8 / 5.5 / 18 ns, area 3.9 / 9.6 / 59 ns, dihedral 28 / 43 / 254 ns.
+//! Targets: no slower than the best of CasADi- and SymPy-generated C
+//! (gcc -O3 -march=native) on every variant, and 1.5× faster on
+//! `val+grad+hess`. Issue 3 quotes them from the earlier Intel/AVX-512
+//! machine: distance 2.8 / 5.5 / 18 ns, area 3.9 / 9.6 / 59 ns, dihedral
+//! 28 / 43 / 254 ns. On the 2-core AMD Zen 3 (AVX2) they are measured side by
+//! side with this benchmark by `benches/external/run_derivatives.sh` (results
+//! in `benches/external/README.md`); only ratios taken within one session
+//! are meaningful on that shared machine.
 
 // The behaviour functions are benchmarked through their generated structs.
 #![allow(dead_code)]
