@@ -47,7 +47,6 @@
 //! the accumulators are interleaved back and added into the caller's
 //! forces.
 
-
 use super::batch::{Out, Run, State, LANES};
 use crate::layout::{self, avx512 as aos};
 use crate::Vec3;
