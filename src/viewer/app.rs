@@ -79,6 +79,15 @@ pub struct ViewerApp {
     /// rectangle: under software rendering a full-window quad costs
     /// several milliseconds a frame.
     pub(crate) host_clears_background: bool,
+    /// Whether the host fills the control panel's background itself (the
+    /// window does, with a clear of [`panel_rect`](Self::panel_rect)), so
+    /// that the panel's frame draws no fill: egui's fill is a textured,
+    /// blended quad over a quarter of the window, shaded pixel by pixel
+    /// under software rendering.
+    pub(crate) host_fills_panel: bool,
+    /// The control panel's background rectangle (its frame) in the last
+    /// frame.
+    pub(crate) panel_rect: Option<egui::Rect>,
     /// The host's direct painter of large scenes' springs and particles
     /// (the window's GL lines); `None`: everything goes through egui meshes.
     pub(crate) flat_painter: Option<super::draw::FlatPainter>,
@@ -114,6 +123,8 @@ impl ViewerApp {
             fit_pending: true,
             view_rect: None,
             host_clears_background: false,
+            host_fills_panel: false,
+            panel_rect: None,
             flat_painter: None,
         })
     }
@@ -412,7 +423,7 @@ impl ViewerApp {
     }
 
     /// Let the host draw large scenes' springs and free particles itself
-    /// (a [`FlatBatch`](super::draw::FlatBatch) a frame, handed to
+    /// and the grid ([`FlatBatch`](super::draw::FlatBatch)es, handed to
     /// `painter`, as the window does with GL lines); `None`: everything
     /// through egui meshes (the default).
     pub fn set_flat_painter(&mut self, painter: Option<super::draw::FlatPainter>) {

@@ -31,7 +31,8 @@ pub struct FlatVertex {
 /// Flat-coloured, opaque geometry in screen points: 1-pixel line segments
 /// (two vertices each) and triangles (three each). A large scene's springs
 /// and free particles go into one batch when the host can draw it directly
-/// ([`FlatPainter`]): the window draws it with `GL_LINES` and a shader
+/// ([`FlatPainter`]), and so do the 2-D grid's lines (a batch of their own,
+/// painted before the scene): the window draws it with `GL_LINES` and a shader
 /// without texture, blending or anti-aliasing, which under software
 /// rendering costs a fraction of the same lines as egui quads.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -226,13 +227,36 @@ impl ViewerApp {
         let hi = self.camera.unproject(rect, rect.right_top(), Vec3::zeros());
         let stroke = Stroke::new(1.0, Color32::from_gray(228));
         let axis = Stroke::new(1.0, Color32::from_gray(200));
+        // With a host's flat painter the lines go to it as one batch of
+        // 1-pixel lines on the pixel centres egui would round them to (the
+        // same pixels); egui's own line is a feathered, textured strip
+        // whose every 4×4 block across the scene is shaded under software
+        // rendering.
+        let mut flat = self.flat_painter.as_ref().map(|_| FlatBatch::default());
+        let ppp = painter.pixels_per_point();
+        let mut line = |a: Pos2, b: Pos2, st: Stroke| match &mut flat {
+            Some(f) => {
+                let c = |v: f32| ((v * ppp - 0.5).round() + 0.5) / ppp;
+                if a.x == b.x {
+                    let x = c(a.x);
+                    f.line(Pos2::new(x, a.y), Pos2::new(x, b.y), st.color);
+                } else {
+                    let y = c(a.y);
+                    f.line(Pos2::new(a.x, y), Pos2::new(b.x, y), st.color);
+                }
+            }
+            None => {
+                painter.line_segment([a, b], st);
+            }
+        };
         let mut k = (lo.x / spacing).floor();
         while k * spacing <= hi.x && k < 1e6 {
             let sx = self.camera.project(rect, Vec3::new(k * spacing, 0.0, 0.0));
             if let Some((s, _)) = sx {
                 let st = if k == 0.0 { axis } else { stroke };
-                painter.line_segment(
-                    [Pos2::new(s.x, rect.top()), Pos2::new(s.x, rect.bottom())],
+                line(
+                    Pos2::new(s.x, rect.top()),
+                    Pos2::new(s.x, rect.bottom()),
                     st,
                 );
             }
@@ -243,12 +267,16 @@ impl ViewerApp {
             let sy = self.camera.project(rect, Vec3::new(0.0, k * spacing, 0.0));
             if let Some((s, _)) = sy {
                 let st = if k == 0.0 { axis } else { stroke };
-                painter.line_segment(
-                    [Pos2::new(rect.left(), s.y), Pos2::new(rect.right(), s.y)],
+                line(
+                    Pos2::new(rect.left(), s.y),
+                    Pos2::new(rect.right(), s.y),
                     st,
                 );
             }
             k += 1.0;
+        }
+        if let (Some(f), Some(draw)) = (flat, &self.flat_painter) {
+            draw(painter, f);
         }
         painter.text(
             rect.left_bottom() + egui::vec2(6.0, -6.0),

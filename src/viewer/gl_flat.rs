@@ -1,5 +1,5 @@
 //! The window's direct painter of [`FlatBatch`]es (a large scene's springs
-//! and particles): one OpenGL paint callback per frame drawing the lines
+//! and particles, the grid's lines): one OpenGL paint callback per frame drawing the lines
 //! with `GL_LINES` and the particle squares as triangles, with a shader of
 //! its own — position and vertex colour only: no texture sample, no
 //! blending, no dithering, no anti-aliasing feather.
@@ -19,6 +19,10 @@
 //! shader maps the screen. egui_glow sets the viewport and the scissor
 //! (the painter's clip rectangle) before the callback and restores its own
 //! state (program, vertex array, blending) after it.
+//!
+//! [`clear_shape`] fills a rectangle the same way the window's background
+//! is filled: a `glClear` restricted by the scissor (the callback's clip
+//! rectangle) to the rectangle, no shader of egui's per pixel.
 
 use super::draw::{FlatBatch, FlatPainter, FlatVertex};
 use eframe::egui_glow::{CallbackFn, ShaderVersion};
@@ -204,4 +208,34 @@ pub(crate) fn flat_painter(gl: &glow::Context) -> Result<FlatPainter, String> {
             });
         },
     ))
+}
+
+/// A paint callback filling `rect` (points) with `color` by a scissored
+/// `glClear`: the same pixels as egui's opaque rectangle fill of `rect`
+/// (egui's framebuffer holds gamma-encoded colours, so do the clear's),
+/// without egui's textured, blended triangles.
+pub(crate) fn clear_shape(rect: egui::Rect, color: egui::Color32) -> egui::Shape {
+    let [r, g, b, a] = color.to_normalized_gamma_f32();
+    let callback = CallbackFn::new(move |info, p| {
+        let clip = info.clip_rect_in_pixels();
+        let gl = p.gl();
+        // SAFETY: egui_glow runs callbacks with its context current; the
+        // scissor test is on (egui_glow's painting state), and the scissor
+        // is set here to the callback's clip rectangle explicitly.
+        unsafe {
+            gl.enable(glow::SCISSOR_TEST);
+            gl.scissor(
+                clip.left_px,
+                clip.from_bottom_px,
+                clip.width_px,
+                clip.height_px,
+            );
+            gl.clear_color(r, g, b, a);
+            gl.clear(glow::COLOR_BUFFER_BIT);
+        }
+    });
+    egui::Shape::Callback(egui::PaintCallback {
+        rect,
+        callback: Arc::new(callback),
+    })
 }

@@ -19,10 +19,18 @@ impl ViewerApp {
     /// tests call it through egui_kittest.
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         self.shortcuts(ui);
+        let mut frame = egui::Frame::side_top_panel(ui.style());
+        if self.host_fills_panel {
+            frame = frame.fill(Color32::TRANSPARENT);
+        }
+        let margin = frame.inner_margin;
         egui::Panel::left("controls")
             .resizable(true)
             .default_size(280.0)
+            .frame(frame)
             .show(ui, |ui| {
+                // The frame's fill covers the contents and the inner margin.
+                self.panel_rect = Some(ui.max_rect() + margin);
                 egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
             });
         egui::CentralPanel::default()

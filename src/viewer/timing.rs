@@ -37,7 +37,9 @@
 //! waiting for vertical sync; `PHASESPACE_VIEWER_FEATHER=0` turns egui's
 //! anti-aliasing feather off (on by default);
 //! `PHASESPACE_VIEWER_EGUI_ONLY=1` draws
-//! large scenes through egui meshes instead of the GL lines.
+//! large scenes and the grid through egui meshes instead of the GL lines;
+//! `PHASESPACE_VIEWER_PANEL_FILL=egui` fills the control panel with egui's
+//! rectangle instead of a scissored clear.
 //!
 //! `cpu` is eframe's own `frame.info().cpu_usage` (ui + tessellation + GL
 //! calls, without the swap) of the previous frame.

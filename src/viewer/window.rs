@@ -28,16 +28,30 @@ impl eframe::App for Window {
 
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let Some(t) = &mut self.timing else {
-            self.app.ui(ui);
+            app_ui(&mut self.app, ui);
             return;
         };
         if t.autostart() {
             self.app.runner.run();
         }
         let start = t.begin(ui.ctx(), frame.info().cpu_usage);
-        self.app.ui(ui);
+        app_ui(&mut self.app, ui);
         let steps = self.app.runner.stats().step_seconds;
         t.end(ui.ctx(), start, steps, self.app.runner.running);
+    }
+}
+
+/// The app's frame, with the control panel's background put below the
+/// panel (a placeholder first in the paint order, set once the panel knows
+/// its rectangle) as a scissored clear.
+fn app_ui(app: &mut ViewerApp, ui: &mut egui::Ui) {
+    let below = ui.painter().add(egui::Shape::Noop);
+    app.ui(ui);
+    if let (true, Some(rect)) = (app.host_fills_panel, app.panel_rect) {
+        let fill = ui.visuals().panel_fill;
+        ui.painter()
+            .with_clip_rect(rect)
+            .set(below, super::gl_flat::clear_shape(rect, fill));
     }
 }
 
@@ -49,6 +63,10 @@ pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
         None => ViewerApp::empty(),
     };
     app.host_clears_background = true;
+    // PHASESPACE_VIEWER_PANEL_FILL=egui: egui's own fill of the control
+    // panel instead of the clear (to compare).
+    app.host_fills_panel =
+        std::env::var_os("PHASESPACE_VIEWER_PANEL_FILL").is_none_or(|v| v != "egui");
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("phasespace viewer")
