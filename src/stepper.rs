@@ -2,7 +2,7 @@
 //!
 //! [`Stepper`] is what runs a scene: the method named by the scene's
 //! [`IntegratorSettings`] — wrapped in a
-//! [`Colliding`](phasespace_sim::collide::Colliding) stepper only when the
+//! [`Colliding`] stepper only when the
 //! system has planes, so a scene without planes runs no collision pass.
 //! Adaptive methods get the file's tolerances.
 //!

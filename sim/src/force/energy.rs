@@ -164,7 +164,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
         cache.schedule = None;
     }
 
-    /// The group by the batched kernel of [`batch`], its pieces on a
+    /// The group by the batched kernel of `batch`, its pieces on a
     /// [`SlabSchedule`]: in parallel when [`parallel::current`] allows,
     /// with the same bits on any number of threads. Each force is
     /// [`apply`](Force::apply)'s arithmetic; only the order in which a

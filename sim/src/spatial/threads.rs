@@ -5,18 +5,18 @@
 //! Every parallel step of a spatial force is arranged so that its result
 //! does not depend on how the work is split between threads:
 //!
-//! * maps (`out[k] = g(k)`, [`map_into`]) write each output once, from one
+//! * maps (`out[k] = g(k)`, `map_into`) write each output once, from one
 //!   task ([`parallel::for_chunks`]);
-//! * integer reductions (bounding boxes, [`reduce_blocks`]) are exact, so
+//! * integer reductions (bounding boxes, `reduce_blocks`) are exact, so
 //!   their order is free;
 //! * scatters through a permutation (a radix sort pass, sorted forces
-//!   added back to their particles, [`Scatter`]) write each element from
+//!   added back to their particles, `Scatter`) write each element from
 //!   one task, at a place fixed by the data;
 //! * floating-point accumulators are never shared between threads: each is
 //!   owned by one task for a whole evaluation, and the order in which it
 //!   receives its terms is fixed by the data (the grid's cell order and
 //!   slabs, see [`grid`](super::grid)), never by the schedule;
-//! * long sums (potential energy, [`tree_sum`]) use a fixed binary tree
+//! * long sums (potential energy, `tree_sum`) use a fixed binary tree
 //!   over fixed-size blocks, whose shape depends only on the number of
 //!   terms.
 //!
