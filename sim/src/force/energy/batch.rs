@@ -356,20 +356,11 @@ unsafe fn tile_avx512<C: Constraint<N, D>, const N: usize, const D: usize>(
     base: usize,
     f: &mut [Vec3],
 ) {
-    let state = (
-        crate::layout::flat(ctx.x),
-        crate::layout::flat(ctx.v),
-        ctx.t,
-    );
-    for (j, &i) in items.iter().enumerate() {
-        let piece = &layout.pieces[i as usize];
+    tile_lanes(forces, layout, items, ctx, base, f, |piece, state, f| {
         // SAFETY: AVX-512F (caller); the layout's pieces lie in the state,
         // and the schedule gives each its window.
-        if !unsafe { super::avx512::piece_add(piece, forces, state, base, f) } {
-            // No lane program: force by force (for every piece).
-            return tile_with(forces, layout, &items[j..], ctx, base, f);
-        }
-    }
+        unsafe { super::avx512::piece_add(piece, forces, state, base, f) }
+    })
 }
 
 /// The pieces `items` with the AVX2 lane kernel ([`super::avx2`]), or
@@ -385,17 +376,34 @@ unsafe fn tile_avx2<C: Constraint<N, D>, const N: usize, const D: usize>(
     base: usize,
     f: &mut [Vec3],
 ) {
+    tile_lanes(forces, layout, items, ctx, base, f, |piece, state, f| {
+        // SAFETY: AVX2 (caller); the layout's pieces lie in the state, and
+        // the schedule gives each its window.
+        unsafe { super::avx2::piece_add(piece, forces, state, base, f) }
+    })
+}
+
+/// The pieces `items` through one instruction set's `piece_add` (inlined
+/// into that set's `tile_*`), or force by force from the first piece it
+/// declines (a constraint without a lane program declines every piece).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn tile_lanes<C: Constraint<N, D>, const N: usize, const D: usize>(
+    forces: &[EnergyForce<C, N, D>],
+    layout: &Layout<C, N, D>,
+    items: &[u32],
+    ctx: &ForceContext,
+    base: usize,
+    f: &mut [Vec3],
+    piece_add: impl Fn(&Piece<C, N, D>, (&[f64], &[f64], f64), &mut [Vec3]) -> bool,
+) {
     let state = (
         crate::layout::flat(ctx.x),
         crate::layout::flat(ctx.v),
         ctx.t,
     );
     for (j, &i) in items.iter().enumerate() {
-        let piece = &layout.pieces[i as usize];
-        // SAFETY: AVX2 (caller); the layout's pieces lie in the
-        // state, and the schedule gives each its window.
-        if !unsafe { super::avx2::piece_add(piece, forces, state, base, f) } {
-            // No lane program: force by force (for every piece).
+        if !piece_add(&layout.pieces[i as usize], state, f) {
             return tile_with(forces, layout, &items[j..], ctx, base, f);
         }
     }

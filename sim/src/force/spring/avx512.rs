@@ -242,13 +242,14 @@ unsafe fn far(run: &Run, st: &State, acc: [*mut f64; 3], a: usize, b: usize) {
     }
 }
 
-/// Positions and velocities of a block of particles into coordinate
-/// arrays, and the block's coordinate accumulators zeroed.
+/// Positions and velocities of the whole chunks of a block of particles
+/// into coordinate arrays, and their coordinate accumulators zeroed; the
+/// number of particles done (the caller does the rest).
 ///
 /// # Safety
 /// AVX-512F; every array of `soa` at least as long as `x` and `v`.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn transpose(x: &[Vec3], v: &[Vec3], soa: [&mut [f64]; 9]) {
+pub(super) unsafe fn transpose(x: &[Vec3], v: &[Vec3], soa: [&mut [f64]; 9]) -> usize {
     let n = x.len().min(v.len());
     assert!(soa.iter().all(|s| s.len() >= n), "short coordinate arrays");
     let (xs, vs) = (layout::flat(x), layout::flat(v));
@@ -268,24 +269,16 @@ pub(super) unsafe fn transpose(x: &[Vec3], v: &[Vec3], soa: [&mut [f64]; 9]) {
             }
         }
     }
-    for k in full..n {
-        for c in 0..3 {
-            // SAFETY: k < n ≤ every array's length.
-            unsafe {
-                *p[c].add(k) = x[k][c];
-                *p[3 + c].add(k) = v[k][c];
-                *p[6 + c].add(k) = 0.0;
-            }
-        }
-    }
+    full
 }
 
-/// `f += (fx, fy, fz)` over a block of particles.
+/// `f += (fx, fy, fz)` over the whole chunks of a block of particles; the
+/// number of particles done (the caller does the rest).
 ///
 /// # Safety
 /// AVX-512F.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn add_back(f: &mut [Vec3], [fx, fy, fz]: [&[f64]; 3]) {
+pub(super) unsafe fn add_back(f: &mut [Vec3], [fx, fy, fz]: [&[f64]; 3]) -> usize {
     let n = f.len().min(fx.len()).min(fy.len()).min(fz.len());
     let fs = layout::flat_mut(f);
     let full = n / LANES * LANES;
@@ -301,9 +294,5 @@ pub(super) unsafe fn add_back(f: &mut [Vec3], [fx, fy, fz]: [&[f64]; 3]) {
             _mm512_storeu_pd(p.add(16), _mm512_add_pd(_mm512_loadu_pd(p.add(16)), s2));
         }
     }
-    for k in full..n {
-        fs[3 * k] += fx[k];
-        fs[3 * k + 1] += fy[k];
-        fs[3 * k + 2] += fz[k];
-    }
+    full
 }

@@ -525,21 +525,22 @@ fn sweep(
 /// Positions and velocities of a block of particles into the first six
 /// coordinate arrays, the last three (the accumulators) zeroed.
 #[inline]
-fn transpose_block(isa: Isa, x: &[Vec3], v: &[Vec3], bufs: [&mut [f64]; 9]) {
-    #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx512 {
+fn transpose_block(isa: Isa, x: &[Vec3], v: &[Vec3], mut bufs: [&mut [f64]; 9]) {
+    // The explicit kernels do whole chunks of particles, the portable code
+    // the rest (or everything).
+    let whole = bufs.each_mut().map(|b| &mut **b);
+    let done = match isa {
         // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
-        return unsafe { avx512::transpose(x, v, bufs) };
-    }
-    #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx2 {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { avx512::transpose(x, v, whole) },
         // SAFETY: Isa::Avx2 is only chosen with AVX2 and FMA present.
-        return unsafe { avx2::transpose(x, v, bufs) };
-    }
-    let _ = isa;
-    let [px, py, pz, vx, vy, vz, fx, fy, fz] = bufs;
-    transpose(x, [px, py, pz]);
-    transpose(v, [vx, vy, vz]);
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { avx2::transpose(x, v, whole) },
+        Isa::Portable => 0,
+    };
+    let [px, py, pz, vx, vy, vz, fx, fy, fz] = bufs.map(|b| &mut b[done..]);
+    transpose(&x[done..], [px, py, pz]);
+    transpose(&v[done..], [vx, vy, vz]);
     fx.fill(0.0);
     fy.fill(0.0);
     fz.fill(0.0);
@@ -547,19 +548,18 @@ fn transpose_block(isa: Isa, x: &[Vec3], v: &[Vec3], bufs: [&mut [f64]; 9]) {
 
 /// `f += (fx, fy, fz)` over a block of particles.
 #[inline]
-fn add_back_block(isa: Isa, f: &mut [Vec3], [fx, fy, fz]: [&[f64]; 3]) {
-    #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx512 {
+fn add_back_block(isa: Isa, f: &mut [Vec3], acc: [&[f64]; 3]) {
+    let done = match isa {
         // SAFETY: Isa::Avx512 is only chosen with AVX-512F present.
-        return unsafe { avx512::add_back(f, [fx, fy, fz]) };
-    }
-    #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx2 {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { avx512::add_back(f, acc) },
         // SAFETY: Isa::Avx2 is only chosen with AVX2 and FMA present.
-        return unsafe { avx2::add_back(f, [fx, fy, fz]) };
-    }
-    let _ = isa;
-    for (fi, ((fx, fy), fz)) in f.iter_mut().zip(fx.iter().zip(fy).zip(fz)) {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { avx2::add_back(f, acc) },
+        Isa::Portable => 0,
+    };
+    let [fx, fy, fz] = acc.map(|a| &a[done..]);
+    for (fi, ((fx, fy), fz)) in f[done..].iter_mut().zip(fx.iter().zip(fy).zip(fz)) {
         fi.x += fx;
         fi.y += fy;
         fi.z += fz;
