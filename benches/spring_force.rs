@@ -20,12 +20,22 @@
 //!   random rest lengths, where neither can batch and both run their
 //!   force-by-force loops.
 //!
+//! `SPRING_RATIO=ROUNDS cargo bench --bench spring_force` measures the
+//! ratio generated / hand-written in one run instead: `ROUNDS` rounds of
+//! about 0.4 s, each alternating batches of about 10 ms of the two forms,
+//! and prints every round's ratio and the medians. On a VM whose speed
+//! swings within a fraction of a second this is far steadier than two
+//! separate criterion estimates. (Alternating single evaluations would be
+//! steadier still but measures something else: each form would start
+//! every evaluation from the other's cache contents.)
+//!
 //! Both are timed by the CPU time of the benchmark thread
 //! ([`ThreadTime`]): the work is single-threaded, so on an idle machine
 //! this is the wall time, and on a loaded one (a shared 2-core VM) it
 //! leaves out the time the thread waits for a core.
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::measurement::Measurement;
+use criterion::{criterion_group, Criterion, Throughput};
 use phasespace::prelude::*;
 use phasespace::sim::constraint::Distance;
 use phasespace::sim::parallel::{self, Par};
@@ -100,6 +110,18 @@ fn compare(
     let mut gen_cache = Default::default();
     EnergyForce::prepare(&generated, &mut gen_cache);
     EnergyForce::apply_all(&generated, &mut gen_cache, &ctx, &mut f);
+    if let Some(rounds) = ratio_rounds() {
+        let mut eval = |generated_form: bool| {
+            f.iter_mut().for_each(|e| *e = Vec3::zeros());
+            if generated_form {
+                EnergyForce::apply_all(black_box(&generated), &mut gen_cache, &ctx, &mut f);
+            } else {
+                DampedSpring::apply_all(black_box(&hand), &mut hand_cache, &ctx, &mut f);
+            }
+            black_box(&f);
+        };
+        return parallel::scoped(Par::SEQUENTIAL, || ratio(name, rounds, &mut eval));
+    }
     group.bench_function("handwritten", |bench| {
         let cache = &mut hand_cache;
         parallel::scoped(Par::SEQUENTIAL, || {
@@ -121,6 +143,70 @@ fn compare(
         })
     });
     group.finish();
+}
+
+/// `SPRING_RATIO`, when set: the number of rounds of [`ratio`].
+fn ratio_rounds() -> Option<usize> {
+    let rounds = std::env::var("SPRING_RATIO").ok()?;
+    Some(rounds.parse::<usize>().expect("SPRING_RATIO=ROUNDS").max(1))
+}
+
+/// Rounds of alternating short batches of `eval(false)` (hand-written)
+/// and `eval(true)` (generated), each timed by the thread's CPU time: each
+/// round's ratio of the total times, generated / hand-written, and the
+/// medians. A batch is about 10 ms of evaluations of one form, the first of
+/// them untimed (it finds the other form's data in the caches); which form
+/// goes first alternates. Short batches expose both forms to the same
+/// swings of the machine's speed, and each is timed as it runs in a
+/// simulation, one evaluation after another.
+fn ratio(name: &str, rounds: usize, eval: &mut dyn FnMut(bool)) {
+    let clock = ThreadTime;
+    let mut time = |generated_form: bool, batch: usize| {
+        eval(generated_form);
+        let start = clock.start();
+        for _ in 0..batch {
+            eval(generated_form);
+        }
+        clock.to_f64(&clock.end(start))
+    };
+    // Batches of about 10 ms, rounds of about 0.4 s (best of 3 probes of
+    // the hand-written form).
+    let per = (0..3).map(|_| time(false, 1)).fold(f64::INFINITY, f64::min);
+    let batch = ((1e7 / per) as usize).clamp(2, 10_000);
+    let pairs = 20;
+    let (mut th, mut tg, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for round in 0..rounds {
+        let (mut h, mut g) = (0.0, 0.0);
+        for k in 0..pairs {
+            let first = (round + k) % 2 == 1;
+            let t = time(first, batch);
+            let u = time(!first, batch);
+            let (hk, gk) = if first { (u, t) } else { (t, u) };
+            h += hk;
+            g += gk;
+        }
+        let (h, g) = (h / (pairs * batch) as f64, g / (pairs * batch) as f64);
+        println!(
+            "{name} round {round:2}: handwritten {:8.1} us, generated {:8.1} us, ratio {:.3}",
+            h * 1e-3,
+            g * 1e-3,
+            g / h
+        );
+        th.push(h);
+        tg.push(g);
+        ratios.push(g / h);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    println!(
+        "{name}: {pairs} pairs of batches of {batch} per round, {rounds} rounds: median handwritten \
+         {:.1} us, generated {:.1} us, median ratio generated/handwritten {:.3} (target <= 1.05)",
+        median(&mut th) * 1e-3,
+        median(&mut tg) * 1e-3,
+        median(&mut ratios)
+    );
 }
 
 fn spring_force(c: &mut Criterion<ThreadTime>) {
@@ -152,4 +238,9 @@ criterion_group! {
     config = Criterion::default().with_measurement(ThreadTime);
     targets = spring_force
 }
-criterion_main!(benches);
+fn main() {
+    benches();
+    if ratio_rounds().is_none() {
+        Criterion::default().configure_from_args().final_summary();
+    }
+}

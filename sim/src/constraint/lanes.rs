@@ -8,16 +8,17 @@
 //! every operation acts lane by lane. The batched energy-force kernel
 //! ([`crate::force::EnergyForce`]) runs it on eight forces per AVX-512
 //! register, or, on CPUs with AVX2 but not AVX-512, on four forces per
-//! 256-bit register (`F64x4` in `force/energy/avx2.rs`: the exact square
-//! root and division, so its lanes are the `f64` program's bits).
+//! 256-bit register (`F64x4` in `force/energy/avx2.rs`: correctly rounded
+//! square root and division, with `1/√s` as `√s · (1/s)`; see there).
 //!
 //! The arithmetic is the scalar program's (the same operations in the same
 //! order, no fused multiply-adds), with one exception, the inverse square
 //! root. Where the program needs both `√s` and `1/√s` (a norm and a
 //! division by it: `l/|l|`, the direction of a spring), or `1/√s` alone,
 //! the lanes ask for [`Lanes::sqrt_rsqrt`] / [`Lanes::rsqrt`], which on
-//! AVX-512 (and only there: on AVX2 the single-precision estimate and its
-//! extra Newton step measured slower than the exact operations) are the
+//! AVX2 are `√s` and `√s · (1/s)` (the root and the division side by side;
+//! the single-precision estimate and its extra Newton step measured
+//! slower), and on AVX-512 the
 //! hardware estimate `y₀ = rsqrt14(s)` (relative error
 //! `≤ 2⁻¹⁴`) refined by two Newton steps
 //!

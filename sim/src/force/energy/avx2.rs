@@ -9,11 +9,32 @@
 //! arithmetic of the scalar program lane by lane: no fused multiply-adds,
 //! correctly rounded `√` and `/`. For a norm and a division by it the lane
 //! program asks for `(√s, 1/√s)` ([`Lanes::sqrt_rsqrt`]), which here is
-//! `q = √s, 1/q` exactly, so four lanes compute the same bits as the lane
-//! program on `f64` (the scalar `eval` up to the products by `1/q` it has
-//! in place of divisions by `q`), singular points included: a zero-length
-//! spring gives the scalar program's `inf`/`NaN`, which the system refuses
-//! with [`SimError::SingularForce`](crate::SimError::SingularForce).
+//!
+//! ```text
+//! q = √s,   w = 1/s,   1/√s = q · w        for 2⁻¹⁰⁰⁰ ≤ s ≤ 2¹⁰⁰⁰ in every lane
+//! q = √s,   1/√s = 1/q                    otherwise (exactly the f64 lane program)
+//! ```
+//!
+//! so that the square root and the division both start from `s` and run
+//! side by side, as in the hand-written spring kernel, instead of the
+//! division waiting for the root. The kernel is bound by the latency of
+//! a chunk's dependence chain (a chunk is some 150 operations, so few
+//! chunks are in flight at once), and this takes the division's latency
+//! off it: see the measurements under *Scatter*. Three correctly rounded
+//! operations put `1/√s` within 1.5 units in the last place of the exact
+//! value (the `f64` program's `1/q` is within 1); `√s` is correctly
+//! rounded, so `C = |l| − r` has the `f64` program's bits. A test measures
+//! both programs against the lane program on double-double numbers: the
+//! lanes' largest error stays within twice the scalar program's. (One
+//! correction by the residual `1 − q·y` with fused multiply-adds makes
+//! `y` the `f64` program's `1/q` to rounding, but puts eight cycles back
+//! on the chain: `spring_force` measured 1.18–1.21× the hand-written time
+//! with it against 1.09–1.10× without, alternating in one session.)
+//! Inside the range `1/s` and the product are normal numbers; a chunk with
+//! a lane outside it — zero, subnormal, huge, infinite or NaN: the
+//! singular points — takes the exact operations, so a zero-length spring
+//! gives the scalar program's `inf`/`NaN`, which the system refuses with
+//! [`SimError::SingularForce`](crate::SimError::SingularForce).
 //!
 //! Why not the single-precision estimate `rsqrtps` and Newton steps, as the
 //! AVX-512 lanes use `rsqrt14`: on the AMD Zen 3 this was written on, with
@@ -48,14 +69,28 @@
 //!
 //! # Scatter
 //!
-//! After the piece, its terms are added into the accumulators in `N`
-//! contiguous sweeps, one per particle slot, as the portable kernel does
-//! ([`super::batch`]): within a sweep the particles are distinct and
-//! consecutive, and the sweeps run one after the other, so they are correct
-//! when the ranges overlap (a chain's `b` is the next link's `a`). (Summing
-//! the near slots in registers by shifts, as on AVX-512, measured 1.9–2.2×
-//! the hand-written time here against 1.5–1.6× for the sweeps, both with
-//! the estimate.) A piece writes only its own particles.
+//! After the piece its terms are added into the accumulators, by slots
+//! sorted by first particle and cut into *clusters* of slots whose first
+//! particles are at most [`MERGE`] apart (a chain's or a grid row's `a` and
+//! `b = a + d`, `d ≤ 16`; slots farther apart are clusters of their own).
+//! A cluster is one sweep over its particles, `p₀ … p_last + len − 1`, each
+//! accumulator read, added the sum of the cluster's terms at that particle
+//! (the term buffers are padded with zeros, so a slot without a term there
+//! adds zero) and written once. Adding slot by slot instead, a second
+//! sweep would load, a few particles on, what the first had just stored:
+//! loads that straddle two stores of another alignment, which the store
+//! buffer does not forward.
+//!
+//! Measured with `SPRING_RATIO=7 cargo bench --bench spring_force` (thread
+//! CPU time, batches of about 10 ms of each form alternating, medians of
+//! the rounds' ratios; the three builds run in turn, three times, on an
+//! AMD EPYC Zen 3 VM at load 1–1.5): generated / hand-written was
+//! 1.14–1.23 with the exact `1/q` and slot-by-slot sweeps, 1.13–1.22 with
+//! the clusters alone, 1.03–1.04 with the clusters and `√s · (1/s)`.
+//!
+//! Within a cluster the order of the terms is fixed (by slot), so the result does
+//! not depend on the threads. A piece writes only its own particles and
+//! those between them (adding zero), all inside its slab's window.
 
 use super::batch::{Piece, PIECE};
 use super::EnergyForce;
@@ -147,14 +182,24 @@ impl Lanes for F64x4 {
     }
     #[inline(always)]
     fn rsqrt(self) -> Self {
-        F64x4::splat(1.0) / self.sqrt()
+        self.sqrt_rsqrt().1
     }
     #[inline(always)]
     fn sqrt_rsqrt(self) -> (Self, Self) {
-        // Exactly as `f64` lanes (module docs: measured faster here than
-        // the estimate and Newton steps).
+        // √s and 1/s side by side, 1/√s = √s · (1/s) (module docs); the
+        // exact 1/√s when a lane is outside [2⁻¹⁰⁰⁰, 2¹⁰⁰⁰].
         let q = self.sqrt();
-        (q, F64x4::splat(1.0) / q)
+        // SAFETY: as above.
+        let regular = unsafe {
+            let above = _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, _mm256_set1_pd(RSQRT_MIN));
+            let below = _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, _mm256_set1_pd(RSQRT_MAX));
+            _mm256_movemask_pd(_mm256_and_pd(above, below)) == 0b1111
+        };
+        if regular {
+            (q, q * (F64x4::splat(1.0) / self))
+        } else {
+            (q, F64x4::splat(1.0) / q)
+        }
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -189,6 +234,11 @@ impl Lanes for F64x4 {
         }
     }
 }
+
+/// Where [`Lanes::sqrt_rsqrt`] forms `1/√s` as `√s · (1/s)`: `1/s` and
+/// the product are normal numbers (`2⁻¹⁰⁰⁰ … 2¹⁰⁰⁰` and `2⁻⁵⁰⁰ … 2⁵⁰⁰`).
+const RSQRT_MIN: f64 = 9.332636185032189e-302; // 2⁻¹⁰⁰⁰
+const RSQRT_MAX: f64 = 1.0715086071862673e301; // 2¹⁰⁰⁰
 
 /// `[x, y, z]` of the 4 vectors stored in `r = [x₀ y₀ z₀ x₁] [y₁ z₁ x₂ y₂]
 /// [z₂ x₃ y₃ z₃]`.
@@ -284,10 +334,11 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
     }
     let time = F64x4::splat(t);
     let zero = F64x4::splat(0.0);
-    // The terms T_i of the piece's forces, in storage order; chunk k
-    // writes numbers 3k … 3k + 11 of each slot (all of 0 … 3 len − 1 are
-    // written before the sweeps read them).
-    let mut terms = [[MaybeUninit::<f64>::uninit(); 3 * (PIECE + W)]; N];
+    // The terms T_i of the piece's forces, in storage order, between
+    // zeros: chunk k writes numbers PAD + 3k … PAD + 3k + 11 of each slot
+    // (all of PAD … PAD + 3 len − 1 are written before the sweeps read
+    // them; the pads are written after the chunks).
+    let mut terms = [[MaybeUninit::<f64>::uninit(); TERMS]; N];
     let mut k = 0;
     while k < len {
         let m = (len - k).min(W);
@@ -336,23 +387,106 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
             }
             let out = terms.as_mut_ptr().cast::<f64>();
             for (r, t) in interleave4(t).into_iter().enumerate() {
-                // SAFETY: 3k + 4r + 4 ≤ 3 (PIECE + W) (k < len ≤ PIECE).
-                unsafe { _mm256_storeu_pd(out.add(3 * k + W * r), t) };
+                // SAFETY: PAD + 3k + 4r + 4 ≤ PAD + 3 (PIECE + W) (k < len
+                // ≤ PIECE), inside TERMS.
+                unsafe { _mm256_storeu_pd(out.add(PAD + 3 * k + W * r), t) };
             }
         }
         k += W;
     }
-    // One contiguous sweep per slot, the sweeps one after the other.
-    let acc = layout::flat_mut(f);
-    for (p, terms) in p0.iter().zip(&terms) {
-        let at = 3 * (p - base);
-        // SAFETY: the first 3 len numbers were written above.
-        let terms = unsafe { std::slice::from_raw_parts(terms.as_ptr().cast::<f64>(), 3 * len) };
-        for (a, t) in acc[at..at + 3 * len].iter_mut().zip(terms) {
-            *a += t;
+    // Zeros around each slot's terms (over a partial last chunk's unused
+    // lanes too: PAD ≥ 9).
+    for terms in terms.iter_mut() {
+        terms[..PAD].fill(MaybeUninit::new(0.0));
+        terms[PAD + 3 * len..2 * PAD + 3 * len].fill(MaybeUninit::new(0.0));
+    }
+    // SAFETY: every number of 0 … 2 PAD + 3 len − 1 is now written.
+    let terms: [&[f64]; N] = std::array::from_fn(|i| unsafe {
+        std::slice::from_raw_parts(terms[i].as_ptr().cast::<f64>(), 2 * PAD + 3 * len)
+    });
+    // The slots by first particle, cut into clusters of slots at most
+    // MERGE particles from the cluster's first; one sweep per cluster.
+    let mut order: [usize; N] = std::array::from_fn(|i| i);
+    order.sort_unstable_by_key(|&i| p0[i]);
+    let acc = layout::flat_mut(f).as_mut_ptr();
+    let mut c = 0;
+    while c < N {
+        let lo = p0[order[c]];
+        let mut e = c + 1;
+        while e < N && p0[order[e]] - lo <= MERGE {
+            e += 1;
         }
+        // SAFETY: AVX2 (caller); the cluster's particles lo … p0[last] +
+        // len − 1 lie in the window (asserted above).
+        unsafe { sweep(&order[c..e], &p0, &terms, len, acc.add(3 * (lo - base))) };
+        c = e;
     }
     true
+}
+
+/// Particles between the first particles of two slots summed in one sweep.
+const MERGE: usize = 16;
+
+/// Zeros on each side of a slot's terms (numbers): a sweep reads a slot's
+/// terms up to `MERGE` particles (and a partial register) outside them.
+const PAD: usize = 3 * (MERGE + 1);
+
+/// Numbers of a slot's term buffer.
+const TERMS: usize = 2 * PAD + 3 * (PIECE + W);
+
+/// Add the terms of the slots `cluster` (sorted by first particle, all
+/// within [`MERGE`] of the first) into the accumulators from `acc`, which
+/// is the cluster's first particle, `lo = p0[cluster[0]]`, up to the last
+/// one's `p0 + len`: each accumulator once, with the sum of the slots'
+/// terms at that particle (zero where a slot has none).
+///
+/// One read-modify-write per accumulator instead of one per slot: the
+/// slots of a piece overlap (a chain's `b` is the next link's `a`), and a
+/// second sweep would load, a few particles on, what the first just
+/// stored — a load that straddles two stores of another alignment, which
+/// the store buffer does not forward (a stall per register).
+///
+/// # Safety
+/// AVX2, and `acc` valid for `3 (p0[last] + len − lo)` numbers.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn sweep<const N: usize>(
+    cluster: &[usize],
+    p0: &[usize; N],
+    terms: &[&[f64]; N],
+    len: usize,
+    acc: *mut f64,
+) {
+    let lo = p0[cluster[0]];
+    let n = 3 * (p0[cluster[cluster.len() - 1]] + len - lo);
+    // Number j of the sweep is number PAD + j − 3 (p0[s] − lo) of slot s.
+    let from: [usize; N] =
+        std::array::from_fn(|i| cluster.get(i).map_or(0, |&s| PAD - 3 * (p0[s] - lo)));
+    let slots = cluster.len();
+    let mut j = 0;
+    while j + W <= n {
+        // SAFETY: from[i] + j + 4 ≤ 2 PAD + 3 len (module constants), and
+        // j + 4 ≤ n (caller).
+        unsafe {
+            let mut sum = _mm256_loadu_pd(terms[cluster[0]].as_ptr().add(from[0] + j));
+            for i in 1..slots {
+                let t = _mm256_loadu_pd(terms[cluster[i]].as_ptr().add(from[i] + j));
+                sum = _mm256_add_pd(sum, t);
+            }
+            let a = acc.add(j);
+            _mm256_storeu_pd(a, _mm256_add_pd(_mm256_loadu_pd(a), sum));
+        }
+        j += W;
+    }
+    while j < n {
+        let mut sum = terms[cluster[0]][from[0] + j];
+        for i in 1..slots {
+            sum += terms[cluster[i]][from[i] + j];
+        }
+        // SAFETY: j < n (caller).
+        unsafe { *acc.add(j) += sum };
+        j += 1;
+    }
 }
 
 #[cfg(test)]
@@ -423,47 +557,124 @@ mod tests {
             .collect()
     }
 
-    /// `a` against `b`, each number to `tol` of the largest magnitude of
-    /// the same quantity (the value, a Jacobian row, `Ċ`; see the
-    /// AVX-512 lanes' test in `constraint::lanes`: a few roundings differ,
-    /// and a later difference may cancel them against a small entry).
-    fn close<const N: usize, const D: usize>(
-        a: &ConstraintEval<N, D>,
-        b: &ConstraintEval<N, D>,
-        tol: f64,
-        what: &str,
-    ) {
-        let near = |x: f64, y: f64, scale: f64| (x - y).abs() <= tol * scale.max(1.0);
-        for k in 0..D {
-            assert!(
-                near(a.c[k], b.c[k], a.c[k].abs()),
-                "{what}: C {a:?} vs {b:?}"
-            );
-            assert!(
-                near(a.cdot[k], b.cdot[k], a.cdot[k].abs()),
-                "{what}: Ċ {a:?} vs {b:?}"
-            );
-            let row = a.jac[k].iter().map(|j| j.amax()).fold(0.0, f64::max);
-            for i in 0..N {
-                for c in 0..3 {
-                    assert!(
-                        near(a.jac[k][i][c], b.jac[k][i][c], row),
-                        "{what}: J {a:?} vs {b:?}"
-                    );
+    /// Double-double numbers (about 106 bits, `twofloat`) as lanes: the
+    /// exact value the accuracy test measures the lanes and the scalar
+    /// program against. The transcendental functions (`map`, `zip`) are
+    /// taken in `f64` of the rounded argument, as both programs take them:
+    /// the reference is then exact for everything after them.
+    #[derive(Clone, Copy, Debug)]
+    struct Dd(twofloat::TwoFloat);
+
+    macro_rules! dd_binary {
+        ($tr:ident, $m:ident) => {
+            impl $tr for Dd {
+                type Output = Dd;
+                fn $m(self, o: Dd) -> Dd {
+                    Dd($tr::$m(self.0, o.0))
                 }
+            }
+        };
+    }
+    dd_binary!(Add, add);
+    dd_binary!(Sub, sub);
+    dd_binary!(Mul, mul);
+    dd_binary!(Div, div);
+
+    impl Neg for Dd {
+        type Output = Dd;
+        fn neg(self) -> Dd {
+            Dd(-self.0)
+        }
+    }
+
+    impl Dd {
+        fn f64(self) -> f64 {
+            self.0.hi() + self.0.lo()
+        }
+    }
+
+    impl Lanes for Dd {
+        const WIDTH: usize = 1;
+        fn splat(x: f64) -> Self {
+            Dd(x.into())
+        }
+        fn sqrt(self) -> Self {
+            Dd(self.0.sqrt())
+        }
+        fn rsqrt(self) -> Self {
+            Dd(self.0.sqrt().recip())
+        }
+        fn sqrt_rsqrt(self) -> (Self, Self) {
+            let q = self.0.sqrt();
+            (Dd(q), Dd(q.recip()))
+        }
+        fn abs(self) -> Self {
+            Dd(self.0.abs())
+        }
+        fn map(self, f: impl Fn(f64) -> f64) -> Self {
+            Dd::splat(f(self.f64()))
+        }
+        fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+            Dd::splat(f(self.f64(), other.f64()))
+        }
+        fn select(op: Cmp, a: Self, b: Self, then: Self, otherwise: Self) -> Self {
+            let holds = match op {
+                Cmp::Lt => a.0 < b.0,
+                Cmp::Le => a.0 <= b.0,
+                Cmp::Gt => a.0 > b.0,
+                Cmp::Ge => a.0 >= b.0,
+                Cmp::Eq => a.0 == b.0,
+                Cmp::Ne => a.0 != b.0,
+            };
+            if holds {
+                then
+            } else {
+                otherwise
             }
         }
     }
 
+    /// The largest error of `got` against the exact `reference`, each
+    /// number relative to the largest magnitude of the same quantity (the
+    /// value, a Jacobian row, `Ċ`) or 1, whichever is larger.
+    fn error<const N: usize, const D: usize>(
+        reference: &ConstraintEval<N, D>,
+        got: &ConstraintEval<N, D>,
+    ) -> f64 {
+        let rel = |x: f64, y: f64, scale: f64| (x - y).abs() / scale.max(1.0);
+        let mut worst = 0.0f64;
+        for k in 0..D {
+            worst = worst.max(rel(reference.c[k], got.c[k], reference.c[k].abs()));
+            worst = worst.max(rel(reference.cdot[k], got.cdot[k], reference.cdot[k].abs()));
+            let row = reference.jac[k]
+                .iter()
+                .map(|j| j.amax())
+                .fold(0.0, f64::max);
+            for i in 0..N {
+                for c in 0..3 {
+                    worst = worst.max(rel(reference.jac[k][i][c], got.jac[k][i][c], row));
+                }
+            }
+        }
+        worst
+    }
+
     /// The lane program on four AVX2 lanes of different constraints and
-    /// states against the scalar `eval` of each (to rounding: products by
-    /// `1/q` for divisions by `q`) and against the lane program on `f64`
-    /// (bit for bit).
+    /// states, the scalar `eval` and the lane program on `f64`, each
+    /// against the lane program on double-double numbers (exact to far
+    /// below `f64` rounding). The AVX2 lanes differ from the scalar program
+    /// by products by `1/q` for divisions by `q` and `1/√s` as `√s · (1/s)`
+    /// (1.5 units in the last place, against the scalar program's 1): their
+    /// largest error over 2,000 states, relative to the scale of each
+    /// quantity, must be within twice the scalar program's plus four units
+    /// of rounding (`4 ε`). (Both can be far above `ε`: `point_on_circle`
+    /// near its axis loses digits in either, about `7e-13`.)
     fn check<C: Constraint<N, D>, const N: usize, const D: usize>(
         make: impl Fn(&mut dyn FnMut() -> f64) -> C,
         scale: f64,
     ) {
         let mut rnd = rng(0x9E37_79B9_7F4A_7C15);
+        let (mut worst_lanes, mut worst_scalar) = (0.0f64, 0.0f64);
         for _ in 0..500 {
             let cs: Vec<C> = (0..W).map(|_| make(&mut rnd)).collect();
             let mut state =
@@ -478,16 +689,42 @@ mod tests {
             let e = C::eval_lanes(|p| pack(|j| cs[j].parameter(p)), &x, &v, F64x4::splat(t))
                 .expect("generated constraints have a lane program");
             for j in 0..W {
-                let scalar = cs[j].eval(&xs[j], &vs[j], t);
+                let exact = {
+                    let dd = |s: &[Vec3; N]| s.map(|p| [p.x, p.y, p.z].map(Dd::splat));
+                    let e = C::eval_lanes(
+                        |p| Dd::splat(cs[j].parameter(p)),
+                        &dd(&xs[j]),
+                        &dd(&vs[j]),
+                        Dd::splat(t),
+                    )
+                    .expect("a lane program");
+                    let mut out = ConstraintEval::<N, D>::default();
+                    for k in 0..D {
+                        out.c[k] = e.c[k].f64();
+                        out.cdot[k] = e.cdot[k].f64();
+                        for i in 0..N {
+                            let [a, b, c] = e.jac[k][i].map(Dd::f64);
+                            out.jac[k][i] = Vec3::new(a, b, c);
+                        }
+                    }
+                    out
+                };
                 let got = lane(&e, j);
-                close(&scalar, &got, 1e-14, C::NAME);
-                // The same bits as the lane program on f64 (no estimate).
+                let scalar = cs[j].eval(&xs[j], &vs[j], t);
                 let arr = |s: &[Vec3; N]| -> [[f64; 3]; N] { s.map(|p| [p.x, p.y, p.z]) };
                 let one = C::eval_lanes(|p| cs[j].parameter(p), &arr(&xs[j]), &arr(&vs[j]), t)
                     .expect("a lane program");
-                assert_eq!(bits(&got), bits(&lane_f64(&one)), "{}", C::NAME);
+                worst_lanes = worst_lanes.max(error(&exact, &got));
+                worst_scalar = worst_scalar
+                    .max(error(&exact, &scalar))
+                    .max(error(&exact, &lane_f64(&one)));
             }
         }
+        assert!(
+            worst_lanes <= 2.0 * worst_scalar + 4.0 * f64::EPSILON,
+            "{}: AVX2 lanes' largest error {worst_lanes:e}, the scalar program's {worst_scalar:e}",
+            C::NAME
+        );
     }
 
     #[test]
@@ -561,8 +798,10 @@ mod tests {
 
     /// Singular and extreme lanes (coincident particles, lengths whose
     /// squares underflow or overflow, inf, NaN) beside regular ones: every
-    /// lane the same bits as the lane program on `f64` and as finite as the
-    /// scalar `eval`.
+    /// lane as finite as the scalar `eval`; a chunk with a lane outside
+    /// `[2⁻¹⁰⁰⁰, 2¹⁰⁰⁰]` the same bits as the lane program on `f64` (the
+    /// exact operations), a chunk inside it (extreme but regular lengths,
+    /// both ends of the range) the same numbers to rounding.
     #[test]
     fn singular_and_extreme_lanes_match_the_scalar_program() {
         if !available() {
@@ -579,8 +818,15 @@ mod tests {
             [1e-170, 1e18, 1e-160, 1e20],
             [1e160, 0.3, f64::INFINITY, f64::NAN],
             [-0.3, 1e-19, 2e19, 1e-200],
+            [1e-150, 1e150, 0.3, -1e-120],
+            [RSQRT_MIN.sqrt(), RSQRT_MAX.sqrt(), 1e-3, 1e3],
+            [0.999 * RSQRT_MIN.sqrt(), 1.0, 1.0, 1.0],
+            [1.0, 1.0, 1.001 * RSQRT_MAX.sqrt(), 1.0],
         ];
         for offsets in sets {
+            let exact = offsets
+                .iter()
+                .any(|o| !(RSQRT_MIN..=RSQRT_MAX).contains(&(o * o)));
             let b = |j: usize| a + Vec3::new(offsets[j], 0.0, 0.0);
             let x = [
                 [0, 1, 2].map(|c| pack(|_| a[c])),
@@ -601,7 +847,12 @@ mod tests {
                     0.0,
                 )
                 .expect("a lane program");
-                assert_eq!(bits(&got), bits(&lane_f64(&one)), "offset {offset}");
+                if exact {
+                    assert_eq!(bits(&got), bits(&lane_f64(&one)), "offset {offset}");
+                } else {
+                    let err = error(&lane_f64(&one), &got);
+                    assert!(err <= 4.0 * f64::EPSILON, "offset {offset}: {err:e}");
+                }
             }
         }
     }

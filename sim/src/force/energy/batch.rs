@@ -28,11 +28,12 @@
 //!   particles apart are summed in registers and added once (see
 //!   [`super::avx512::piece_add`]).
 //! * **Lanes, AVX2** ([`super::avx2`]). Four forces of a piece per
-//!   register through the same lane program, with the exact `√` and `/`
-//!   (on the AMD Zen 3 it was measured on, faster than the single-precision
-//!   estimate and Newton steps: see that module), so a lane computes the
-//!   bits of the lane program on `f64`; the terms go through the buffer
-//!   and the sweeps described next.
+//!   register through the same lane program, with correctly rounded `√`
+//!   and `/`, and `1/√s` as `√s · (1/s)` (within 1.5 units in the last
+//!   place; on the AMD Zen 3 it was measured on, faster than the
+//!   single-precision estimate and Newton steps: see that module). The
+//!   terms go through a zero-padded buffer; slots less than 16 particles
+//!   apart are added in one sweep, each accumulator once.
 //! * **Lanes, elsewhere.** Inside a piece every load is from a contiguous
 //!   slice (`x[p_i(0) + k]`, `v[p_i(0) + k]`) and the loop over `k` calls
 //!   the inlined generated `eval` with no dependence between iterations, so
@@ -686,7 +687,7 @@ mod tests {
             mass: &mass,
             t: 0.0,
         };
-        for d in [1, 2, 3, 4, 5, 7, 8, 11] {
+        for d in [1, 2, 3, 4, 5, 7, 8, 11, 16, 17, 64] {
             let mut hand = Vec::new();
             let mut generated = Vec::new();
             for k in 0..n - d {
