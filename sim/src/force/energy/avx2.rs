@@ -20,7 +20,7 @@
 //! division waiting for the root. The kernel is bound by the latency of
 //! a chunk's dependence chain (a chunk is some 150 operations, so few
 //! chunks are in flight at once), and this takes the division's latency
-//! off it: see the measurements under *Scatter*. Three correctly rounded
+//! off it (see the measurements under *Scatter*). Three correctly rounded
 //! operations put `1/√s` within 1.5 units in the last place of the exact
 //! value (the `f64` program's `1/q` is within 1); `√s` is correctly
 //! rounded, so `C = |l| − r` has the `f64` program's bits. A test measures
@@ -29,7 +29,7 @@
 //! correction by the residual `1 − q·y` with fused multiply-adds makes
 //! `y` the `f64` program's `1/q` to rounding, but puts eight cycles back
 //! on the chain: `spring_force` measured 1.18–1.21× the hand-written time
-//! with it against 1.09–1.10× without, alternating in one session.)
+//! with it against 1.09–1.10× without, two runs each in turn.)
 //! Inside the range `1/s` and the product are normal numbers; a chunk with
 //! a lane outside it — zero, subnormal, huge, infinite or NaN: the
 //! singular points — takes the exact operations, so a zero-length spring
@@ -81,12 +81,18 @@
 //! loads that straddle two stores of another alignment, which the store
 //! buffer does not forward.
 //!
-//! Measured with `SPRING_RATIO=7 cargo bench --bench spring_force` (thread
+//! Measured with `SPRING_RATIO=5 cargo bench --bench spring_force` (thread
 //! CPU time, batches of about 10 ms of each form alternating, medians of
-//! the rounds' ratios; the three builds run in turn, three times, on an
-//! AMD EPYC Zen 3 VM at load 1–1.5): generated / hand-written was
-//! 1.14–1.23 with the exact `1/q` and slot-by-slot sweeps, 1.13–1.22 with
-//! the clusters alone, 1.03–1.04 with the clusters and `√s · (1/s)`.
+//! the rounds' ratios; two builds run in turn, four times each, on an AMD
+//! EPYC Zen 3 VM at load 1–1.5): generated / hand-written was 1.17–1.23
+//! (median 1.19) before, with the exact `1/q` and slot-by-slot sweeps, and
+//! 1.08–1.21 (median 1.13) with the clusters and `√s · (1/s)`. The ratio
+//! follows the VM's speed, which swings by 1.7× within minutes: 1.08–1.10
+//! when the hand-written kernel took 0.84–0.86 ms, 1.16–1.21 when it took
+//! 0.53 ms. Still short of the 1.05 target there; what is left is mostly
+//! the per-slot transposition of the loads and the term buffer, where the
+//! hand-written kernel reads coordinate arrays transposed once per
+//! particle and sums near slots in registers.
 //!
 //! Within a cluster the order of the terms is fixed (by slot), so the result does
 //! not depend on the threads. A piece writes only its own particles and
