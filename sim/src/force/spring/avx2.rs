@@ -49,6 +49,7 @@ use super::batch::{Out, Run, State, PIECE};
 use crate::layout::{self, avx2 as aos};
 use crate::Vec3;
 use std::arch::x86_64::*;
+use std::mem::MaybeUninit;
 
 /// Springs per chunk: one 256-bit register of `f64`.
 const W: usize = 4;
@@ -209,25 +210,31 @@ fn shift<const D: usize>(prev: __m256d, s: __m256d) -> __m256d {
 const CHUNKS: usize = PIECE / W;
 
 /// The forces on the `a` particles of a whole piece, chunk by chunk into
-/// `s` (lanes past the piece zero); the number of chunks.
+/// `s` (lanes past the piece zero); the chunks written, `s[..chunks]`.
 ///
 /// Computing the piece before scattering it keeps the loop free of memory
 /// updates, so the processor overlaps the long latency of several chunks'
-/// square roots and divisions.
+/// square roots and divisions. The buffer is not initialised beforehand:
+/// zeroing its 1.5 KB for every piece took about 4 % of a cloth step.
 ///
 /// # Safety
 /// As [`forces`].
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn piece(run: &Run, st: &State, s: &mut [[__m256d; 3]; CHUNKS]) -> usize {
+unsafe fn piece<'s>(
+    run: &Run,
+    st: &State,
+    s: &'s mut [MaybeUninit<[__m256d; 3]>; CHUNKS],
+) -> &'s [[__m256d; 3]] {
     debug_assert!(run.len <= PIECE);
-    let chunks = run.len.div_ceil(W);
+    let chunks = run.len.div_ceil(W).min(CHUNKS);
     for (j, s) in s.iter_mut().enumerate().take(chunks) {
         let k = j * W;
         // SAFETY: padded state (caller).
-        *s = unsafe { forces(run, st, k, lanes(run.len - k)) };
+        s.write(unsafe { forces(run, st, k, lanes(run.len - k)) });
     }
-    chunks
+    // SAFETY: the first `chunks` entries were written just above.
+    unsafe { std::slice::from_raw_parts(s.as_ptr().cast(), chunks) }
 }
 
 /// A piece with `b = a + D`, `1 ≤ D < 4`: each chunk of particles
@@ -238,13 +245,13 @@ unsafe fn piece(run: &Run, st: &State, s: &mut [[__m256d; 3]; CHUNKS]) -> usize 
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn near<const D: usize>(run: &Run, st: &State, acc: [*mut f64; 3], a: usize) {
-    let mut buf = [[_mm256_setzero_pd(); 3]; CHUNKS];
+    let mut buf = [MaybeUninit::uninit(); CHUNKS];
     // SAFETY: padded state (caller).
     let chunks = unsafe { piece(run, st, &mut buf) };
     let total = run.len + D;
     let mut prev = [_mm256_setzero_pd(); 3];
     // The piece's chunks, then zeros until its last b particle.
-    let padded = buf[..chunks]
+    let padded = chunks
         .iter()
         .copied()
         .chain(std::iter::repeat([_mm256_setzero_pd(); 3]));
@@ -269,10 +276,10 @@ unsafe fn near<const D: usize>(run: &Run, st: &State, acc: [*mut f64; 3], a: usi
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn far(run: &Run, st: &State, acc: [*mut f64; 3], a: usize, b: usize) {
-    let mut buf = [[_mm256_setzero_pd(); 3]; CHUNKS];
+    let mut buf = [MaybeUninit::uninit(); CHUNKS];
     // SAFETY: padded state (caller).
     let chunks = unsafe { piece(run, st, &mut buf) };
-    for (j, s) in buf.iter().enumerate().take(chunks) {
+    for (j, s) in chunks.iter().enumerate() {
         let k = j * W;
         let n = (run.len - k).min(W);
         // SAFETY: the first n lanes from k are particles of the piece.
