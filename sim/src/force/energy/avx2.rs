@@ -810,6 +810,7 @@ mod tests {
     /// both ends of the range) the same numbers to rounding.
     #[test]
     fn singular_and_extreme_lanes_match_the_scalar_program() {
+        assert_eq!((RSQRT_MIN, RSQRT_MAX), (2f64.powi(-1000), 2f64.powi(1000)));
         if !available() {
             return;
         }
