@@ -13,10 +13,12 @@
 //! (gcc -O3 -march=native) on every variant, and 1.5× faster on
 //! `val+grad+hess`. Issue 3 quotes them from the earlier Intel/AVX-512
 //! machine: distance 2.8 / 5.5 / 18 ns, area 3.9 / 9.6 / 59 ns, dihedral
-//! 28 / 43 / 254 ns. On the 2-core AMD Zen 3 (AVX2) they are measured side by
-//! side with this benchmark by `benches/external/run_derivatives.sh` (results
-//! in `benches/external/README.md`); only ratios taken within one session
-//! are meaningful on that shared machine.
+//! 28 / 43 / 254 ns. On the 2-core AMD Zen 3 (AVX2) VM, whose speed swings
+//! by up to 2.4× between runs of separate programs, the comparison to quote
+//! is `benches/external/run_derivatives_interleaved.sh`: the same functions,
+//! inputs and timing loop (`support/derivatives_scene.rs`, linked into the C
+//! harness as a static library) timed batch after batch with the SymPy and
+//! CasADi code in one process (results in `benches/external/README.md`).
 
 // The behaviour functions are benchmarked through their generated structs.
 #![allow(dead_code)]
