@@ -89,7 +89,11 @@
 //! 1.08–1.21 (median 1.13) with the clusters and `√s · (1/s)`. The ratio
 //! follows the VM's speed, which swings by 1.7× within minutes: 1.08–1.10
 //! when the hand-written kernel took 0.84–0.86 ms, 1.16–1.21 when it took
-//! 0.53 ms. Still short of the 1.05 target there; what is left is mostly
+//! 0.53 ms, and 1.21–1.26 in three later runs at 0.48–0.51 ms. (Computing
+//! `s = −ks C − kd Ċ` by one fused multiply-add instead, a step shorter on
+//! the chain, measured 1.30 against 1.23 in alternation: the kernel is
+//! sensitive to code layout beyond what the chain predicts.) Still short
+//! of the 1.05 target; what is left is mostly
 //! the per-slot transposition of the loads and the term buffer, where the
 //! hand-written kernel reads coordinate arrays transposed once per
 //! particle and sums near slots in registers.
