@@ -4,9 +4,12 @@
 //! `cargo bench --bench parallel`.
 //!
 //! The two runs compute the same bits (tests/parallel_determinism.rs); only
-//! the time differs. The speedup line after the group is the ratio of the
-//! medians of 21 timed batches of 50 steps each, run in alternation so that
-//! a noisy neighbour slows both alike.
+//! the time differs. The speedup line after the group is the median of the
+//! ratios of 21 rounds, each a timed batch of 50 steps on one thread and
+//! one on two (which goes first alternates), so that a noisy neighbour or
+//! a swing of the VM's speed hits both alike. On the 2-core Zen 3 VM the
+//! ratio follows the VM's phase: about 1.0–1.2 when one thread takes
+//! ~0.4 ms per step, 1.6–1.7 when it takes ~0.7 ms.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use phasespace::prelude::*;
@@ -56,16 +59,28 @@ fn parallel_cloth(c: &mut Criterion) {
         integrator.run(sys, cloth::DT, 50).expect("stable");
         start.elapsed().as_secs_f64() / 50.0
     };
-    let (mut t1, mut t2) = (Vec::new(), Vec::new());
-    for _ in 0..21 {
-        t1.push(batch(&mut one));
-        t2.push(batch(&mut two));
+    let (mut t1, mut t2, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for round in 0..21 {
+        // Which goes first alternates, so that neither always follows the
+        // other.
+        let (a, b) = if round % 2 == 0 {
+            let a = batch(&mut one);
+            (a, batch(&mut two))
+        } else {
+            let b = batch(&mut two);
+            (batch(&mut one), b)
+        };
+        t1.push(a);
+        t2.push(b);
+        ratios.push(a / b);
     }
     let (m1, m2) = (median(t1), median(t2));
     println!(
-        "parallel/cloth-{N}: 1 thread {:.1} µs/step, 2 threads {:.1} µs/step, speedup {:.2}x",
+        "parallel/cloth-{N}: 1 thread {:.1} µs/step, 2 threads {:.1} µs/step (medians), \
+         speedup {:.2}x (median of the 21 rounds' ratios; ratio of the medians {:.2}x)",
         m1 * 1e6,
         m2 * 1e6,
+        median(ratios),
         m1 / m2
     );
 }
