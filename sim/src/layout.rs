@@ -251,7 +251,7 @@ pub(crate) mod avx2 {
     /// # Safety
     /// AVX2, and `p` valid for reading 12 numbers.
     #[inline]
-    #[target_feature(enable = "avx2,fma")]
+    #[target_feature(enable = "avx2")]
     pub(crate) unsafe fn load_soa4(p: *const f64) -> [__m256d; 3] {
         // SAFETY: the caller guarantees 12 readable numbers.
         let (r0, r1, r2) = unsafe {
@@ -274,7 +274,7 @@ pub(crate) mod avx2 {
     /// The three registers `r₀, r₁, r₂` holding the 4 vectors `[x, y, z]`
     /// in storage order.
     #[inline]
-    #[target_feature(enable = "avx2,fma")]
+    #[target_feature(enable = "avx2")]
     pub(crate) fn interleave4([x, y, z]: [__m256d; 3]) -> [__m256d; 3] {
         let t0 = _mm256_shuffle_pd::<0b0000>(x, y);
         let t1 = _mm256_shuffle_pd::<0b1010>(z, x);
@@ -289,7 +289,7 @@ pub(crate) mod avx2 {
     /// Four per-vector numbers `w₀…w₃`, each repeated three times, as
     /// three registers aligned with the storage of 4 vectors.
     #[inline]
-    #[target_feature(enable = "avx2,fma")]
+    #[target_feature(enable = "avx2")]
     pub(crate) fn expand3(w: __m256d) -> [__m256d; 3] {
         [
             _mm256_permute4x64_pd::<0b01_00_00_00>(w),

@@ -53,15 +53,15 @@
 //! Forces `k … k + 3` of a piece read particles `p_i(0) + k … + 3` for
 //! every slot `i`: 12 consecutive numbers of the position (and velocity)
 //! array, three registers `[x₀ y₀ z₀ x₁] [y₁ z₁ x₂ y₂] [z₂ x₃ y₃ z₃]`,
-//! transposed by blends and shuffles into `[x, y, z]` lanes ([`soa4`]).
-//! The lane program gives `C`, `J` and `Ċ` of the four forces, then
+//! transposed by blends and shuffles into `[x, y, z]` lanes
+//! ([`layout::avx2::load_soa4`]). The lane program gives `C`, `J` and `Ċ` of the four forces, then
 //!
 //! ```text
 //! s_k = −ks C_k − kd Ċ_k,    T_i = Σ_k s_k J_ki          (the terms of EnergyForce::terms)
 //! ```
 //!
-//! interleaved back into storage order ([`interleave4`]) and stored in the
-//! piece's term buffer. `ks`, `kd` and the parameters are splatted from
+//! interleaved back into storage order ([`layout::avx2::interleave4`]) and
+//! stored in the piece's term buffer. `ks`, `kd` and the parameters are splatted from
 //! the piece's copy of its first force when the piece is uniform, gathered
 //! lane by lane from the group otherwise. A partial last chunk is copied
 //! into a small buffer whose unused lanes repeat the first lane's state
@@ -250,36 +250,6 @@ impl Lanes for F64x4 {
 const RSQRT_MIN: f64 = 9.332636185032189e-302; // 2⁻¹⁰⁰⁰
 const RSQRT_MAX: f64 = 1.0715086071862673e301; // 2¹⁰⁰⁰
 
-/// `[x, y, z]` of the 4 vectors stored in `r = [x₀ y₀ z₀ x₁] [y₁ z₁ x₂ y₂]
-/// [z₂ x₃ y₃ z₃]`.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn soa4([r0, r1, r2]: [__m256d; 3]) -> [__m256d; 3] {
-    // By 128-bit halves: r₀ = A₀A₁, r₁ = B₀B₁, r₂ = C₀C₁.
-    let a0b1 = _mm256_blend_pd::<0b1100>(r0, r1); // x₀ y₀ x₂ y₂
-    let a1c0 = _mm256_permute2f128_pd::<0x21>(r0, r2); // z₀ x₁ z₂ x₃
-    let b0c1 = _mm256_blend_pd::<0b1100>(r1, r2); // y₁ z₁ y₃ z₃
-    [
-        _mm256_shuffle_pd::<0b1010>(a0b1, a1c0),
-        _mm256_shuffle_pd::<0b0101>(a0b1, b0c1),
-        _mm256_shuffle_pd::<0b1010>(a1c0, b0c1),
-    ]
-}
-
-/// The inverse of [`soa4`]: the 4 vectors `[x, y, z]` in storage order.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn interleave4([x, y, z]: [__m256d; 3]) -> [__m256d; 3] {
-    let xy = _mm256_shuffle_pd::<0b0000>(x, y); // x₀ y₀ x₂ y₂
-    let zx = _mm256_shuffle_pd::<0b1010>(z, x); // z₀ x₁ z₂ x₃
-    let yz = _mm256_shuffle_pd::<0b1111>(y, z); // y₁ z₁ y₃ z₃
-    [
-        _mm256_permute2f128_pd::<0x20>(xy, zx),
-        _mm256_blend_pd::<0b1100>(yz, xy),
-        _mm256_permute2f128_pd::<0x31>(zx, yz),
-    ]
-}
-
 /// The 4 vectors from `p` (12 numbers) as `[x, y, z]` lanes; of a partial
 /// chunk (`m < 4`) only the first `m` are read, the rest repeat the first.
 ///
@@ -289,8 +259,8 @@ fn interleave4([x, y, z]: [__m256d; 3]) -> [__m256d; 3] {
 #[target_feature(enable = "avx2")]
 unsafe fn load4(p: *const f64, m: usize) -> [F64x4; 3] {
     let regs = if m >= W {
-        // SAFETY: 12 readable numbers (caller).
-        unsafe { [0, 4, 8].map(|o| _mm256_loadu_pd(p.add(o))) }
+        // SAFETY: AVX2 and 12 readable numbers (caller).
+        unsafe { layout::avx2::load_soa4(p) }
     } else {
         let mut buf = [0.0; 3 * W];
         for j in 0..W {
@@ -300,10 +270,10 @@ unsafe fn load4(p: *const f64, m: usize) -> [F64x4; 3] {
                 buf[3 * j + c] = unsafe { *p.add(from + c) };
             }
         }
-        // SAFETY: buf holds 12 numbers.
-        unsafe { [0, 4, 8].map(|o| _mm256_loadu_pd(buf.as_ptr().add(o))) }
+        // SAFETY: AVX2 (caller); buf holds 12 numbers.
+        unsafe { layout::avx2::load_soa4(buf.as_ptr()) }
     };
-    soa4(regs).map(F64x4)
+    regs.map(F64x4)
 }
 
 /// Four per-lane numbers, lane `j` from `f(j)`.
@@ -396,7 +366,7 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
                 *t = sum.0;
             }
             let out = terms.as_mut_ptr().cast::<f64>();
-            for (r, t) in interleave4(t).into_iter().enumerate() {
+            for (r, t) in layout::avx2::interleave4(t).into_iter().enumerate() {
                 // SAFETY: PAD + 3k + 4r + 4 ≤ PAD + 3 (PIECE + W) (k < len
                 // ≤ PIECE), inside TERMS.
                 unsafe { _mm256_storeu_pd(out.add(PAD + 3 * k + W * r), t) };
@@ -865,29 +835,6 @@ mod tests {
                     assert!(err <= 4.0 * f64::EPSILON, "offset {offset}: {err:e}");
                 }
             }
-        }
-    }
-
-    /// The transpositions against the storage order they stand for.
-    #[test]
-    fn transpositions_match_the_storage_order() {
-        if !available() {
-            return;
-        }
-        let stream: Vec<f64> = (0..24).map(|i| i as f64).collect();
-        // SAFETY: AVX2 present (checked above); 12 numbers from 12.
-        let cur = unsafe { [0, 4, 8].map(|r| _mm256_loadu_pd(stream.as_ptr().add(12 + r))) };
-        let arr = |r: __m256d| F64x4(r).to_array();
-        // SAFETY: as above.
-        let soa = unsafe { soa4(cur) };
-        for c in 0..3 {
-            let want: [f64; 4] = std::array::from_fn(|k| stream[12 + 3 * k + c]);
-            assert_eq!(arr(soa[c]), want, "coordinate {c}");
-        }
-        // SAFETY: as above.
-        let back = unsafe { interleave4(soa) };
-        for r in 0..3 {
-            assert_eq!(arr(back[r]), arr(cur[r]), "register {r}");
         }
     }
 }
