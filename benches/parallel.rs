@@ -7,9 +7,14 @@
 //! the time differs. The speedup line after the group is the median of the
 //! ratios of 21 rounds, each a timed batch of 50 steps on one thread and
 //! one on two (which goes first alternates), so that a noisy neighbour or
-//! a swing of the VM's speed hits both alike. On the 2-core Zen 3 VM the
-//! ratio follows the VM's phase: about 1.0–1.2 when one thread takes
-//! ~0.4 ms per step, 1.6–1.7 when it takes ~0.7 ms.
+//! a swing of the VM's speed hits both alike (`PARALLEL_BATCH=S` sets the
+//! steps per batch; `cargo bench --bench parallel -- nomatch` runs only the
+//! rounds). The two-thread steps run on the system's hot team
+//! (`sim/src/parallel/team.rs`). On the 2-core Zen 3 VM the ratio follows
+//! the VM's phase: five runs gave 1.76–1.84 when one thread took
+//! 0.46–0.50 ms per step and 1.34–1.36 when it took 0.33–0.35 ms; with the
+//! rayon pool entered for every step (before the team) the same
+//! alternation gave 1.48–1.76 and 1.17–1.2.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use phasespace::prelude::*;
@@ -54,10 +59,14 @@ fn parallel_cloth(c: &mut Criterion) {
     let mut one = system(Threads::Single);
     let mut two = system(Threads::Count(2));
     let mut integrator = SymplecticEuler::new();
+    let steps: usize = std::env::var("PARALLEL_BATCH")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(50);
     let mut batch = |sys: &mut ParticleSystem| {
         let start = Instant::now();
-        integrator.run(sys, cloth::DT, 50).expect("stable");
-        start.elapsed().as_secs_f64() / 50.0
+        integrator.run(sys, cloth::DT, steps).expect("stable");
+        start.elapsed().as_secs_f64() / steps as f64
     };
     let (mut t1, mut t2, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
     for round in 0..21 {

@@ -39,15 +39,29 @@
 //! passes the resulting [`Par`] token to the helpers. A force called outside
 //! a system (a unit test calling `apply_all`) runs sequentially.
 //!
-//! For the lowest overhead with many threads, run the whole step loop inside
-//! the pool (`pool.install(|| integrator.run(...))` with
-//! [`Threads::Current`]): each evaluation is then a few fork–join regions of
-//! already running workers, with no thread wake-up from outside.
+//! The fused step of semi-implicit Euler on gravity, drag and a grid of
+//! springs (`ParticleSystem::forces_then`) takes another route:
+//! [`Executor::run_parts`] runs its parts on a hot [`team::Team`] of the
+//! executor's own, whose threads spin between steps, with the calling
+//! thread taking part. A loop of steps then wakes no thread per step:
+//! entering a rayon pool from outside for each step put the caller to
+//! sleep and woke a worker, which on the 2-core VM cost a large share of a
+//! cloth-128 step (6,135 context switches in 3,000 steps, against 36 with
+//! the team).
+//!
+//! For the lowest overhead of the other evaluations with many threads, run
+//! the whole step loop inside the pool (`pool.install(|| integrator.run(...))`
+//! with [`Threads::Current`]): each evaluation is then a few fork–join
+//! regions of already running workers, with no thread wake-up from outside.
 
 use std::cell::Cell;
+use std::marker::PhantomData;
 use std::ops::Range;
 
 use crate::SimError;
+
+#[cfg(feature = "parallel")]
+pub mod team;
 
 /// The threads a force evaluation may use.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -146,6 +160,22 @@ pub fn scoped<R>(par: Par, job: impl FnOnce() -> R) -> R {
 pub struct Executor {
     #[cfg(feature = "parallel")]
     pool: Option<(usize, std::sync::Arc<rayon::ThreadPool>)>,
+    /// The hot team of [`run_parts`](Self::run_parts) and its size (`None`
+    /// inside when the operating system refused the threads).
+    #[cfg(feature = "parallel")]
+    team: Option<(usize, Option<std::sync::Arc<team::Team>>)>,
+}
+
+/// Where [`Executor::run_parts`] runs its parts.
+#[cfg(feature = "parallel")]
+enum Route {
+    /// On the calling thread, in order.
+    Sequential,
+    /// On the rayon pool the caller is already in: fork–join regions of
+    /// running workers.
+    Rayon,
+    /// On a team of the given size, the caller participating.
+    Team(usize),
 }
 
 impl std::fmt::Debug for Executor {
@@ -217,6 +247,164 @@ impl Executor {
             let _ = (threads, wanted);
             job(Par::SEQUENTIAL)
         }
+    }
+
+    /// Where [`run_parts`](Self::run_parts) would run, building the team it
+    /// needs: inside a rayon pool (the caller's for [`Threads::Current`],
+    /// the executor's own for [`Threads::Count`]) on that pool, elsewhere on
+    /// a hot [`team::Team`] of as many threads as the pool would have.
+    #[cfg(feature = "parallel")]
+    fn route(&mut self, threads: Threads, len: usize, min: usize) -> Route {
+        let size = match threads {
+            _ if len < min => return Route::Sequential,
+            Threads::Single | Threads::Count(0 | 1) => return Route::Sequential,
+            Threads::Current if rayon::current_thread_index().is_some() => {
+                return if rayon::current_num_threads() > 1 {
+                    Route::Rayon
+                } else {
+                    Route::Sequential
+                };
+            }
+            Threads::Current => rayon::current_num_threads(),
+            Threads::Count(n) => {
+                let inside = self
+                    .pool
+                    .as_ref()
+                    .is_some_and(|(k, pool)| *k == n && pool.current_thread_index().is_some());
+                if inside {
+                    return Route::Rayon;
+                }
+                n
+            }
+        };
+        if size <= 1 {
+            return Route::Sequential;
+        }
+        if self.team.as_ref().map(|(k, _)| *k) != Some(size) {
+            self.team = Some((size, team::Team::new(size).map(std::sync::Arc::new)));
+        }
+        match &self.team {
+            Some((_, Some(_))) => Route::Team(size),
+            _ => Route::Sequential,
+        }
+    }
+
+    /// How many threads [`run_parts`](Self::run_parts) would use under
+    /// `threads` for work of `len` units (1 below `min`): the number of
+    /// parts to cut the work into.
+    pub fn width(&mut self, threads: Threads, len: usize, min: usize) -> usize {
+        #[cfg(feature = "parallel")]
+        match self.route(threads, len, min) {
+            Route::Sequential => 1,
+            Route::Rayon => rayon::current_num_threads(),
+            Route::Team(size) => size,
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            let _ = (threads, len, min);
+            1
+        }
+    }
+
+    /// Run `job(k)` once for every part `k` of `0..parts`, at once on up
+    /// to [`width`](Self::width) threads, and return when all have
+    /// returned. Called from outside a rayon pool (an integrator step) it
+    /// uses the executor's hot team, whose threads spin between calls, so a
+    /// loop of steps pays no thread wake-up per step (see [`team`]); inside
+    /// a pool it forks on that pool. The jobs run with [`current`]
+    /// sequential; what each computes must not depend on which thread runs
+    /// it (the parts are the caller's).
+    pub fn run_parts(
+        &mut self,
+        threads: Threads,
+        len: usize,
+        min: usize,
+        parts: usize,
+        job: &(dyn Fn(usize) + Sync),
+    ) {
+        let sequential = |k: usize| scoped(Par::SEQUENTIAL, || job(k));
+        #[cfg(feature = "parallel")]
+        match self.route(threads, len, min) {
+            Route::Sequential => (0..parts).for_each(sequential),
+            Route::Rayon => fork(0..parts, &sequential),
+            Route::Team(_) => {
+                let Some((_, Some(team))) = &self.team else {
+                    unreachable!("the route built the team")
+                };
+                // Each participant claims the next part until none is left:
+                // a faster thread (virtual CPUs' speeds differ from moment
+                // to moment) takes more of them.
+                let next = std::sync::atomic::AtomicUsize::new(0);
+                team.broadcast(&|_| loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if k >= parts {
+                        break;
+                    }
+                    sequential(k);
+                });
+            }
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            let _ = (threads, len, min);
+            (0..parts).for_each(sequential);
+        }
+    }
+}
+
+/// `job(k)` for every `k` of `parts`, forked in halves on the current rayon
+/// pool.
+#[cfg(feature = "parallel")]
+fn fork(parts: Range<usize>, job: &(dyn Fn(usize) + Sync)) {
+    if parts.len() <= 1 {
+        parts.for_each(job);
+        return;
+    }
+    let mid = parts.start + parts.len() / 2;
+    rayon::join(|| fork(parts.start..mid, job), || fork(mid..parts.end, job));
+}
+
+/// A slice lent out in disjoint ranges to several threads at once (for
+/// [`Executor::run_parts`] jobs that each own a range of particles).
+pub struct Disjoint<'a, T> {
+    ptr: *mut T,
+    len: usize,
+    _slice: PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: a `Disjoint` hands out `&mut [T]` to ranges that the callers of
+// `range` guarantee disjoint, as `split_at_mut` would; sending those to other
+// threads needs `T: Send`.
+unsafe impl<T: Send> Sync for Disjoint<'_, T> {}
+// SAFETY: as above.
+unsafe impl<T: Send> Send for Disjoint<'_, T> {}
+
+impl<'a, T> Disjoint<'a, T> {
+    /// Lend out `slice`.
+    pub fn new(slice: &'a mut [T]) -> Self {
+        Disjoint {
+            ptr: slice.as_mut_ptr(),
+            len: slice.len(),
+            _slice: PhantomData,
+        }
+    }
+
+    /// The elements `r` of the slice.
+    ///
+    /// # Panics
+    /// When `r` is not inside the slice.
+    ///
+    /// # Safety
+    /// No two ranges obtained from the same `Disjoint` and alive at once
+    /// overlap.
+    #[allow(clippy::mut_from_ref)]
+    pub unsafe fn range(&self, r: Range<usize>) -> &'a mut [T] {
+        assert!(
+            r.start <= r.end && r.end <= self.len,
+            "range outside the slice"
+        );
+        // SAFETY: inside the slice (checked), and not aliased (caller).
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(r.start), r.len()) }
     }
 }
 

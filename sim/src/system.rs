@@ -426,10 +426,12 @@ impl ParticleSystem {
     /// velocities, forces and inverse masses and their stage buffers
     /// (written by `then`): the update of an integrator fused with the
     /// evaluation, so that a large system passes through the cache once per
-    /// step. With `par` parallel the parts run on different threads; the
-    /// forces, and so the stage buffers, are the same bits either way, and
-    /// the same as [`compute_forces`](Self::compute_forces) followed by
-    /// `then` over all particles.
+    /// step. Under the system's thread setting the parts run on different
+    /// threads ([`Executor::run_parts`]: from outside a rayon pool on the
+    /// executor's hot team, with no thread wake-up per step); the forces,
+    /// and so the stage buffers, are the same bits either way, and the same
+    /// as [`compute_forces`](Self::compute_forces) followed by `then` over
+    /// all particles.
     ///
     /// Returns whether `then` returned true on every part, or `None` (and
     /// nothing done) when the forces cannot be split so
@@ -438,40 +440,60 @@ impl ParticleSystem {
     /// forces are not checked: see [`check_forces`](Self::check_forces).
     pub(crate) fn forces_then(
         &mut self,
-        par: Par,
         then: &(impl Fn([&[Vec3]; 3], &[f64], [&mut [Vec3]; 2]) -> bool + Sync),
     ) -> Option<bool> {
         if self.colliders.is_some() {
             return None;
         }
         let n = self.len();
+        let width = self.executor.width(self.threads, n, PARALLEL_MIN_PARTICLES);
         self.parts.clear();
-        self.parts
-            .extend_from_slice(self.forces.parts(n, par.threads())?);
+        self.parts.extend_from_slice(self.forces.parts(n, width)?);
+        // The parts cover the particles in order: the ranges lent out below
+        // are disjoint.
+        let mut end = 0;
+        for r in &self.parts {
+            assert!(r.start == end && r.end >= r.start, "parts out of order");
+            end = r.end;
+        }
+        assert!(end == n, "parts do not cover the particles");
         self.apply_controls_committed();
         self.evaluations += 1;
-        let ctx = ForceContext {
-            x: &self.x,
-            v: &self.v,
-            mass: &self.mass,
-            t: self.t,
-        };
-        let job = |k: usize, [f, sx, sv]: [&mut [Vec3]; 3]| {
-            let r = self.parts[k].clone();
-            let (x, v, w) = (
-                &ctx.x[r.clone()],
-                &ctx.v[r.clone()],
-                &self.inv_mass[r.clone()],
-            );
-            let mut ok = true;
-            self.forces.apply_part(k, r, &ctx, f, &mut |s, f| {
+        let ParticleSystem {
+            mass,
+            inv_mass,
+            x,
+            v,
+            f,
+            t,
+            forces,
+            sx,
+            sv,
+            threads,
+            executor,
+            parts,
+            ..
+        } = self;
+        let ctx = ForceContext { x, v, mass, t: *t };
+        let out = [f, sx, sv].map(|o| parallel::Disjoint::new(&mut o[..]));
+        let ok = std::sync::atomic::AtomicBool::new(true);
+        let job = |k: usize| {
+            let r = parts[k].clone();
+            // SAFETY: part k runs once, and the parts are disjoint (checked
+            // above).
+            let [f, sx, sv] = [0, 1, 2].map(|o| unsafe { out[o].range(r.clone()) });
+            let (x, v, w) = (&ctx.x[r.clone()], &ctx.v[r.clone()], &inv_mass[r.clone()]);
+            let mut fine = true;
+            forces.apply_part(k, r, &ctx, f, &mut |s, f| {
                 let (x, v, w) = (&x[s.clone()], &v[s.clone()], &w[s.clone()]);
-                ok &= then([x, v, f], w, [&mut sx[s.clone()], &mut sv[s]]);
+                fine &= then([x, v, f], w, [&mut sx[s.clone()], &mut sv[s]]);
             });
-            ok
+            if !fine {
+                ok.store(false, std::sync::atomic::Ordering::Relaxed);
+            }
         };
-        let out = [&mut self.f[..], &mut self.sx[..], &mut self.sv[..]];
-        Some(parts_then(par, &self.parts, 0, out, &job))
+        executor.run_parts(*threads, n, PARALLEL_MIN_PARTICLES, parts.len(), &job);
+        Some(ok.into_inner())
     }
 
     /// The check [`compute_forces_checked`](Self::compute_forces_checked)
@@ -754,44 +776,6 @@ fn evaluate(
 ) -> Result<(), SimError> {
     forces.apply(par, ctx, f);
     check_forces(forces, ctx, f, controlled)
-}
-
-/// Run `job(k, [f, sx, sv])` for the parts `first..` listed in `parts`
-/// (consecutive particle ranges, the first starting where `out` starts),
-/// each on its own particles' slices of `out`, at once when `par` is;
-/// whether every job returned true.
-fn parts_then(
-    par: Par,
-    parts: &[Range<usize>],
-    first: usize,
-    out: [&mut [Vec3]; 3],
-    job: &(impl Fn(usize, [&mut [Vec3]; 3]) -> bool + Sync),
-) -> bool {
-    match parts.len() {
-        0 => true,
-        1 => {
-            let len = parts[0].len();
-            job(first, out.map(|o| &mut o[..len]))
-        }
-        count => {
-            let mid = count / 2;
-            let cut = parts[mid].start - parts[0].start;
-            let mut right = [(); 3].map(|_| <&mut [Vec3]>::default());
-            let mut k = 0;
-            let left = out.map(|o| {
-                let (l, r) = o.split_at_mut(cut);
-                right[k] = r;
-                k += 1;
-                l
-            });
-            let (a, b) = parallel::join(
-                par,
-                || parts_then(par, &parts[..mid], first, left, job),
-                || parts_then(par, &parts[mid..], first + mid, right, job),
-            );
-            a && b
-        }
-    }
 }
 
 /// Check the accumulated forces are finite on every free particle; forces on

@@ -39,37 +39,37 @@ impl Integrator for SymplecticEuler {
     fn step(&mut self, sys: &mut ParticleSystem, h: f64) -> Result<(), SimError> {
         check_dt(h)?;
         let t = sys.time();
-        // The evaluation and the update run inside one entry into the
-        // thread pool; the update is a map over fixed blocks of particles,
-        // so its result does not depend on the threads.
-        let finite = sys.with_threads(|sys, par| -> Result<bool, SimError> {
-            // The forces' finiteness check is left to the update: a
-            // non-finite force on any particle makes its new velocity
-            // non-finite (a controlled particle's too, as 0 · ∞ is NaN).
-            // Only then are the forces checked, which names a singular
-            // force or zeroes the forces on controlled particles, and the
-            // update is redone: the same result as checking first, without
-            // a pass over the forces on every step.
-            //
-            // Where the forces allow it (gravity, drag and a grid of
-            // springs), each part of the particles is updated right after
-            // its forces are complete, while they are in the cache
-            // (`ParticleSystem::forces_then`): the same bits.
-            let fused =
-                sys.forces_then(par, &|[x, v, f], w, [xn, vn]| update(x, v, f, w, h, xn, vn));
-            let finite = match fused {
-                Some(finite) => finite,
-                None => {
+        // The forces' finiteness check is left to the update: a non-finite
+        // force on any particle makes its new velocity non-finite (a
+        // controlled particle's too, as 0 · ∞ is NaN). Only then are the
+        // forces checked, which names a singular force or zeroes the forces
+        // on controlled particles, and the update is redone: the same
+        // result as checking first, without a pass over the forces on
+        // every step.
+        //
+        // Where the forces allow it (gravity, drag and a grid of springs),
+        // each part of the particles is updated right after its forces are
+        // complete, while they are in the cache
+        // (`ParticleSystem::forces_then`, on the system's hot team of
+        // threads): the same bits.
+        let fused = sys.forces_then(&|[x, v, f], w, [xn, vn]| update(x, v, f, w, h, xn, vn));
+        let finite = match fused {
+            Some(true) => true,
+            // Otherwise the evaluation (or the redone update) and the
+            // update run inside one entry into the thread pool; the update
+            // is a map over fixed blocks of particles, so its result does
+            // not depend on the threads.
+            _ => sys.with_threads(|sys, par| -> Result<bool, SimError> {
+                if fused.is_none() {
                     sys.compute_forces_checked(false)?;
-                    update_all(sys, par, h)
+                    if update_all(sys, par, h) {
+                        return Ok(true);
+                    }
                 }
-            };
-            if finite {
-                return Ok(true);
-            }
-            sys.check_forces()?;
-            Ok(update_all(sys, par, h))
-        })?;
+                sys.check_forces()?;
+                Ok(update_all(sys, par, h))
+            })?,
+        };
         sys.commit_stage_checked(t + h, self.name(), finite)
     }
 }
@@ -372,7 +372,7 @@ mod tests {
     #[test]
     fn the_fused_step_gives_the_bits_of_the_separate_passes() {
         use crate::force::MouseSpring;
-        use crate::parallel::{Par, Threads};
+        use crate::parallel::Threads;
         use crate::scenes::cloth::{Cloth, DT};
         let scene = Cloth::new(64).unwrap();
         let bits = |sys: &ParticleSystem| -> Vec<u64> {
@@ -393,7 +393,7 @@ mod tests {
                     mouse.active = false;
                     sys.add_force(mouse).unwrap();
                 }
-                let fused = sys.clone().forces_then(Par::new(true), &|_, _, _| true);
+                let fused = sys.clone().forces_then(&|_, _, _| true);
                 assert_eq!(fused.is_some(), !idle_mouse, "which path is taken");
                 let mut integrator = SymplecticEuler::new();
                 for _ in 0..200 {
