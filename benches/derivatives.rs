@@ -59,7 +59,7 @@ macro_rules! bench_function_of {
         $group.bench_function(concat!($label, "/val+grad"), |b| {
             b.iter(|| {
                 k = (k + 1) % SETS;
-                ring_g[k] = cs[k].value_gradient(&sets[k].0, 0.0);
+                cs[k].value_gradient_into(&sets[k].0, 0.0, &mut ring_g[k]);
                 black_box(&ring_g[k]);
             })
         });
@@ -67,7 +67,7 @@ macro_rules! bench_function_of {
         $group.bench_function(concat!($label, "/val+grad+hess"), |b| {
             b.iter(|| {
                 k = (k + 1) % SETS;
-                ring_h[k] = cs[k].value_gradient_hessian(&sets[k].0, 0.0);
+                cs[k].value_gradient_hessian_into(&sets[k].0, 0.0, &mut ring_h[k]);
                 black_box(&ring_h[k]);
             })
         });

@@ -9,7 +9,7 @@
 //! * `Ċ` against the central time derivative of `C` along the moving state
 //!   `x(s) = x + s v`, `t(s) = t + s`;
 //! * the fused functions (`eval`, `eval_second`, `value_gradient`,
-//!   `value_gradient_hessian`) against each other.
+//!   `value_gradient_hessian` and their `_into` forms) against each other.
 //!
 //! Tolerance. The five-point central difference with step `h` has
 //! truncation error `h⁴/30 |f⁽⁵⁾|` and rounding error about `ε |f| / h`
@@ -313,6 +313,15 @@ proptest! {
         let (c1, j1) = c.value_gradient(&x, t);
         let (c2, j2, h2) = c.value_gradient_hessian(&x, t);
         prop_assert_eq!(c1, c2);
+        // The `_into` forms write the same bits into a caller's buffer
+        // (filled with NaN first, so that a number left unwritten shows).
+        let nan = Vec3::repeat(f64::NAN);
+        let mut g = ([f64::NAN], [[nan; 4]]);
+        c.value_gradient_into(&x, t, &mut g);
+        prop_assert_eq!(g, (c1, j1));
+        let mut gh = ([f64::NAN], [[nan; 4]], [[[phasespace::sim::Matrix3::repeat(f64::NAN); 4]; 4]]);
+        c.value_gradient_hessian_into(&x, t, &mut gh);
+        prop_assert_eq!(gh, (c2, j2, h2));
         close("value_gradient C", c1[0], e.c[0])?;
         for i in 0..4 {
             prop_assert!((j1[0][i] - e.jac[0][i]).norm() <= 1e-12 * (1.0 + e.jac[0][i].norm()));

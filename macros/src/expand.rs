@@ -10,6 +10,8 @@
 //!     pub fn spring(self, ks, kd) -> EnergyForce<Self, 2, 1>
 //!     pub fn value_gradient(&self, x, t) -> (C, J)                (no Ċ: benchmarks, solvers)
 //!     pub fn value_gradient_hessian(&self, x, t) -> (C, J, H)
+//!     pub fn value_gradient_into(&self, x, t, &mut (C, J))      (the same, into a caller's buffer)
+//!     pub fn value_gradient_hessian_into(&self, x, t, &mut (C, J, H))
 //! }
 //! impl Constraint<2, 1> for Distance { value, eval (C, J, Ċ), eval_second (+ H, ∂Ċ/∂x),
 //!                                      parameter, eval_lanes (eval on L: Lanes, lanes.rs) }
@@ -315,6 +317,8 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
         cdot_of(&p_eval),
     );
     let (c_h, j_h, h_h) = (c_of(&p_hess), jac_of(&p_hess), hess_of(&p_hess));
+
+    let out = Ident::new("out", Span::mixed_site());
     let (c_s, j_s, d_s, h_s, dd_s) = (
         c_of(&p_second),
         jac_of(&p_second),
@@ -383,6 +387,34 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
             ) -> ([f64; #dim], [[#krate::Vec3; #n]; #dim], [[[#krate::Matrix3<f64>; #n]; #n]; #dim]) {
                 #(#lh)*
                 (#c_h, #j_h, #h_h)
+            }
+
+            /// [`value_gradient`](Self::value_gradient) written into `out`
+            /// (a caller's buffer, for example a slot of an output array),
+            /// without a copy of the result.
+            #[inline]
+            pub fn value_gradient_into(
+                &self,
+                #x: &#arr_n,
+                #t: f64,
+                #out: &mut ([f64; #dim], [[#krate::Vec3; #n]; #dim]),
+            ) {
+                #(#lg)*
+                *#out = (#c_g, #j_g);
+            }
+
+            /// [`value_gradient_hessian`](Self::value_gradient_hessian)
+            /// written into `out` (a caller's buffer, for example a slot of
+            /// an output array), without a copy of the result.
+            #[inline]
+            pub fn value_gradient_hessian_into(
+                &self,
+                #x: &#arr_n,
+                #t: f64,
+                #out: &mut ([f64; #dim], [[#krate::Vec3; #n]; #dim], [[[#krate::Matrix3<f64>; #n]; #n]; #dim]),
+            ) {
+                #(#lh)*
+                *#out = (#c_h, #j_h, #h_h);
             }
         }
 

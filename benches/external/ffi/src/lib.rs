@@ -40,12 +40,17 @@ macro_rules! batch {
                 $param: p,
             })
             .collect();
+        // Fixed-length views: with `k < SETS` known, the loops index
+        // without bounds checks, as the C harness's arrays do.
+        let sets: &[_; SETS] = sets[..].try_into().expect("SETS input sets");
+        let cs: &[$ty; SETS] = cs[..].try_into().expect("SETS constraints");
         let mut k = 0usize;
         let iters: i64 = $iters;
         let t0;
         match $v {
             0 => {
                 let mut ring = vec![[0.0; 1]; SETS];
+                let ring: &mut [_; SETS] = (&mut ring[..]).try_into().expect("SETS outputs");
                 t0 = now();
                 for _ in 0..iters {
                     k = (k + 1) % SETS;
@@ -55,19 +60,21 @@ macro_rules! batch {
             }
             1 => {
                 let mut ring = vec![cs[0].value_gradient(&sets[0].0, 0.0); SETS];
+                let ring: &mut [_; SETS] = (&mut ring[..]).try_into().expect("SETS outputs");
                 t0 = now();
                 for _ in 0..iters {
                     k = (k + 1) % SETS;
-                    ring[k] = cs[k].value_gradient(&sets[k].0, 0.0);
+                    cs[k].value_gradient_into(&sets[k].0, 0.0, &mut ring[k]);
                     black_box(&ring[k]);
                 }
             }
             _ => {
                 let mut ring = vec![cs[0].value_gradient_hessian(&sets[0].0, 0.0); SETS];
+                let ring: &mut [_; SETS] = (&mut ring[..]).try_into().expect("SETS outputs");
                 t0 = now();
                 for _ in 0..iters {
                     k = (k + 1) % SETS;
-                    ring[k] = cs[k].value_gradient_hessian(&sets[k].0, 0.0);
+                    cs[k].value_gradient_hessian_into(&sets[k].0, 0.0, &mut ring[k]);
                     black_box(&ring[k]);
                 }
             }
