@@ -8,7 +8,9 @@
 //! (hand-written springs, batched kernel) and a cloth of generated energy
 //! forces (`#[constraint]` distance and triangle-area behaviour functions,
 //! with a few long-range members that the schedule runs last), both large
-//! enough (4,096 particles) to be split over threads.
+//! enough (4,096 particles) to be split over threads. The multi-stage
+//! integrators (midpoint, RK4, Dormand–Prince 5(4)) are checked the same
+//! way on the cloth-64 scene.
 //!
 //! Also checked: the threaded run really differs from nothing — the cloth
 //! moved — and an invalid setting (`Count(0)`) is refused with a typed error.
@@ -138,4 +140,43 @@ fn a_thread_count_of_zero_is_refused() {
         "{err}"
     );
     assert_eq!(sys.threads(), Threads::Current);
+}
+
+/// The integrators that evaluate through the flat state (each step inside
+/// one entry into the thread pool): midpoint, RK4 and adaptive
+/// Dormand–Prince 5(4) step the cloth-64 scene to the same bits on one
+/// thread and on two (200 steps each; the adaptive method takes its own
+/// sub-steps, the same ones on any thread count since its error estimates
+/// are the same bits).
+#[test]
+fn multi_stage_integrators_are_bit_identical_on_one_and_two_threads() {
+    let scene = Cloth::new(64).expect("valid size");
+    type Make = fn() -> Box<dyn Integrator>;
+    let integrators: [(&str, Make); 3] = [
+        ("midpoint", || Box::new(Midpoint::new())),
+        ("rk4", || Box::new(Rk4::new())),
+        ("dopri5", || Box::new(Dopri5::new())),
+    ];
+    for (name, make) in integrators {
+        let start = state_bytes(&scene.system());
+        let mut states = Vec::new();
+        for threads in [Threads::Single, Threads::Count(2)] {
+            let mut sys = scene.system();
+            sys.set_threads(threads).expect("valid setting");
+            make()
+                .run(&mut sys, cloth::DT, 200)
+                .expect("the scene stays finite");
+            states.push(state_bytes(&sys));
+        }
+        assert_ne!(states[0], start, "{name}: the scene did not move");
+        let differ = states[0]
+            .iter()
+            .zip(&states[1])
+            .filter(|(a, b)| a != b)
+            .count();
+        assert_eq!(
+            differ, 0,
+            "{name}: {differ} coordinates differ between 1 and 2 threads"
+        );
+    }
 }

@@ -1021,21 +1021,26 @@ impl<P: EmbeddedPair> Integrator for AdaptiveRk<P> {
         check_dt(dt)?;
         let t0 = sys.time();
         let t_end = t0 + dt;
-        self.sync(sys, t_end)?;
-        match self.fixed {
-            Some(h) => {
-                let n = (dt / h * (1.0 - 1e-12)).ceil().max(1.0) as u64;
-                for i in 1..=n {
-                    let t_i = if i == n {
-                        t_end
-                    } else {
-                        t0 + dt * (i as f64 / n as f64)
-                    };
-                    self.advance(sys, t_i, |_, _| false)?;
+        // One entry into the thread pool for all the stages of all the
+        // steps taken.
+        sys.with_threads(|sys, _| -> Result<(), SimError> {
+            self.sync(sys, t_end)?;
+            match self.fixed {
+                Some(h) => {
+                    let n = (dt / h * (1.0 - 1e-12)).ceil().max(1.0) as u64;
+                    for i in 1..=n {
+                        let t_i = if i == n {
+                            t_end
+                        } else {
+                            t0 + dt * (i as f64 / n as f64)
+                        };
+                        self.advance(sys, t_i, |_, _| false)?;
+                    }
                 }
+                None => while !self.advance(sys, t_end, |_, _| false)? {},
             }
-            None => while !self.advance(sys, t_end, |_, _| false)? {},
-        }
+            Ok(())
+        })?;
         self.commit(sys)
     }
 

@@ -43,13 +43,17 @@ impl Integrator for Midpoint {
             unreachable!("three buffers requested")
         };
         let t = sys.time();
-        sys.get_state(y)?;
-        sys.derivative_at(t, y, k)?;
-        axpy_into(tmp, y, 0.5 * h, &[(1.0, k)]);
-        sys.derivative_at(t + 0.5 * h, tmp, k)?;
-        for (yi, ki) in y.iter_mut().zip(k.iter()) {
-            *yi += h * ki;
-        }
+        // One entry into the thread pool for both evaluations.
+        sys.with_threads(|sys, _| -> Result<(), SimError> {
+            sys.get_state(y)?;
+            sys.derivative_at(t, y, k)?;
+            axpy_into(tmp, y, 0.5 * h, &[(1.0, k)]);
+            sys.derivative_at(t + 0.5 * h, tmp, k)?;
+            for (yi, ki) in y.iter_mut().zip(k.iter()) {
+                *yi += h * ki;
+            }
+            Ok(())
+        })?;
         sys.commit_state(y, t + h, NAME)
     }
 }

@@ -43,18 +43,22 @@ impl Integrator for Rk4 {
             unreachable!("six buffers requested")
         };
         let t = sys.time();
-        sys.get_state(y)?;
-        sys.derivative_at(t, y, k1)?;
-        axpy_into(tmp, y, 0.5 * h, &[(1.0, k1)]);
-        sys.derivative_at(t + 0.5 * h, tmp, k2)?;
-        axpy_into(tmp, y, 0.5 * h, &[(1.0, k2)]);
-        sys.derivative_at(t + 0.5 * h, tmp, k3)?;
-        axpy_into(tmp, y, h, &[(1.0, k3)]);
-        sys.derivative_at(t + h, tmp, k4)?;
-        let s = h / 6.0;
-        for i in 0..y.len() {
-            y[i] += s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
-        }
+        // One entry into the thread pool for the four evaluations.
+        sys.with_threads(|sys, _| -> Result<(), SimError> {
+            sys.get_state(y)?;
+            sys.derivative_at(t, y, k1)?;
+            axpy_into(tmp, y, 0.5 * h, &[(1.0, k1)]);
+            sys.derivative_at(t + 0.5 * h, tmp, k2)?;
+            axpy_into(tmp, y, 0.5 * h, &[(1.0, k2)]);
+            sys.derivative_at(t + 0.5 * h, tmp, k3)?;
+            axpy_into(tmp, y, h, &[(1.0, k3)]);
+            sys.derivative_at(t + h, tmp, k4)?;
+            let s = h / 6.0;
+            for i in 0..y.len() {
+                y[i] += s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+            }
+            Ok(())
+        })?;
         sys.commit_state(y, t + h, NAME)
     }
 }
