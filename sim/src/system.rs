@@ -605,11 +605,25 @@ impl ParticleSystem {
     pub fn derivative_at(&mut self, t: f64, y: &[f64], dst: &mut [f64]) -> Result<(), SimError> {
         self.check_len(y.len())?;
         self.check_len(dst.len())?;
-        scatter(y, &mut self.sx, &mut self.sv);
+        // The copies in and out are split over the threads of the
+        // evaluation (inside an integrator's step): maps, the same bits.
+        let par = parallel::current().at_least(self.len(), PARALLEL_MIN_PARTICLES);
+        parallel::for_chunks(
+            par,
+            [&mut self.sx[..], &mut self.sv[..]],
+            FLAT_BLOCK,
+            &|base, [x, v]| {
+                scatter(&y[6 * base..6 * (base + x.len())], x, v);
+            },
+        );
         let mut f = std::mem::take(&mut self.f);
         let result = self.compute_stage_forces(t, &mut f);
         if result.is_ok() {
-            write_derivative(dst, &self.sv, &f, &self.inv_mass);
+            let (sv, w) = (&self.sv, &self.inv_mass);
+            parallel::for_chunks(par, [dst], 6 * FLAT_BLOCK, &|base, [dst]| {
+                let r = base / 6..(base + dst.len()) / 6;
+                write_derivative(dst, &sv[r.clone()], &f[r.clone()], &w[r]);
+            });
             for (i, c) in &self.controls {
                 dst[6 * i + 3..6 * i + 6].copy_from_slice(c.at(t).a.as_slice());
             }
@@ -747,6 +761,9 @@ fn check_state(particle: usize, quantity: &'static str, q: &Vec3) -> Result<(), 
         })
     }
 }
+
+/// Particles per block of the flat-state copies split over threads.
+const FLAT_BLOCK: usize = 1024;
 
 fn scatter(y: &[f64], x: &mut [Vec3], v: &mut [Vec3]) {
     for ((chunk, xi), vi) in y.chunks_exact(6).zip(x.iter_mut()).zip(v.iter_mut()) {

@@ -440,15 +440,19 @@ pub(crate) mod sealed {
 /// `out = y + h Σⱼ aⱼ kⱼ`, skipping zero coefficients.
 #[inline]
 pub(crate) fn combine(out: &mut [f64], y: &[f64], h: f64, a: &[f64], k: &[Vec<f64>]) {
-    out.copy_from_slice(y);
-    for (aj, kj) in a.iter().zip(k) {
-        if *aj != 0.0 {
-            let s = h * aj;
-            for (o, kv) in out.iter_mut().zip(kj.iter()) {
-                *o += s * kv;
+    let par = super::flat_par(out.len());
+    crate::parallel::for_chunks(par, [out], super::FLAT_BLOCK, &|base, [out]| {
+        let r = base..base + out.len();
+        out.copy_from_slice(&y[r.clone()]);
+        for (aj, kj) in a.iter().zip(k) {
+            if *aj != 0.0 {
+                let s = h * aj;
+                for (o, kv) in out.iter_mut().zip(&kj[r.clone()]) {
+                    *o += s * kv;
+                }
             }
         }
-    }
+    });
 }
 
 /// Stage `i` of an explicit tableau: `k[i] = f(t + cᵢh, y + h Σ_{j<i} aᵢⱼ kⱼ)`.

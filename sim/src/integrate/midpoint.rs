@@ -12,7 +12,8 @@
 
 const NAME: &str = "midpoint";
 
-use super::{axpy_into, check_dt, Buffers, Integrator};
+use super::{axpy_into, check_dt, flat_par, Buffers, Integrator, FLAT_BLOCK};
+use crate::parallel::for_chunks;
 use crate::{ParticleSystem, SimError};
 
 /// Explicit midpoint.
@@ -49,9 +50,12 @@ impl Integrator for Midpoint {
             sys.derivative_at(t, y, k)?;
             axpy_into(tmp, y, 0.5 * h, &[(1.0, k)]);
             sys.derivative_at(t + 0.5 * h, tmp, k)?;
-            for (yi, ki) in y.iter_mut().zip(k.iter()) {
-                *yi += h * ki;
-            }
+            let k = &*k;
+            for_chunks(flat_par(y.len()), [&mut y[..]], FLAT_BLOCK, &|base, [y]| {
+                for (yi, ki) in y.iter_mut().zip(&k[base..]) {
+                    *yi += h * ki;
+                }
+            });
             Ok(())
         })?;
         sys.commit_state(y, t + h, NAME)

@@ -192,11 +192,26 @@ impl Buffers {
 /// `out = y + h Σ cᵢ kᵢ`.
 #[inline]
 pub(crate) fn axpy_into(out: &mut [f64], y: &[f64], h: f64, terms: &[(f64, &[f64])]) {
-    out.copy_from_slice(y);
-    for (c, k) in terms {
-        let s = h * c;
-        for (o, ki) in out.iter_mut().zip(k.iter()) {
-            *o += s * ki;
+    let par = flat_par(out.len());
+    crate::parallel::for_chunks(par, [out], FLAT_BLOCK, &|base, [out]| {
+        let r = base..base + out.len();
+        out.copy_from_slice(&y[r.clone()]);
+        for (c, k) in terms {
+            let s = h * c;
+            for (o, ki) in out.iter_mut().zip(&k[r.clone()]) {
+                *o += s * ki;
+            }
         }
-    }
+    });
+}
+
+/// Numbers per block of the passes over the flat state split over threads.
+pub(crate) const FLAT_BLOCK: usize = 6 * 1024;
+
+/// The threads a pass over `len` numbers of the flat state may use: those
+/// of the evaluation it runs beside (inside an integrator's step), for a
+/// system large enough to be split. Element-wise passes give the same bits
+/// either way.
+pub(crate) fn flat_par(len: usize) -> crate::parallel::Par {
+    crate::parallel::current().at_least(len, 6 * crate::PARALLEL_MIN_PARTICLES)
 }

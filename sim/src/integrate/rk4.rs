@@ -12,7 +12,8 @@
 
 const NAME: &str = "rk4";
 
-use super::{axpy_into, check_dt, Buffers, Integrator};
+use super::{axpy_into, check_dt, flat_par, Buffers, Integrator, FLAT_BLOCK};
+use crate::parallel::for_chunks;
 use crate::{ParticleSystem, SimError};
 
 /// Classical RK4.
@@ -54,9 +55,13 @@ impl Integrator for Rk4 {
             axpy_into(tmp, y, h, &[(1.0, k3)]);
             sys.derivative_at(t + h, tmp, k4)?;
             let s = h / 6.0;
-            for i in 0..y.len() {
-                y[i] += s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
-            }
+            let (k1, k2, k3, k4) = (&*k1, &*k2, &*k3, &*k4);
+            for_chunks(flat_par(y.len()), [&mut y[..]], FLAT_BLOCK, &|base, [y]| {
+                for (j, yi) in y.iter_mut().enumerate() {
+                    let i = base + j;
+                    *yi += s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+                }
+            });
             Ok(())
         })?;
         sys.commit_state(y, t + h, NAME)
