@@ -93,7 +93,11 @@
 //! `s = −ks C − kd Ċ` by one fused multiply-add instead, a step shorter on
 //! the chain, measured 1.30 against 1.23 in alternation: the kernel is
 //! sensitive to code layout beyond what the chain predicts.) Still short
-//! of the 1.05 target; what is left is mostly
+//! of the 1.05 target. (Two chunks per iteration of the chunk loop, to
+//! interleave two dependence chains, measured 1.21–1.24 against 1.24
+//! without: not kept. Written with closures instead of inline code it took
+//! 1.58: a closure does not get the enclosing function's target features,
+//! so the lane arithmetic inside it is not inlined.) What is left is mostly
 //! the per-slot transposition of the loads and the term buffer, where the
 //! hand-written kernel reads coordinate arrays transposed once per
 //! particle and sums near slots in registers.
