@@ -281,7 +281,7 @@ impl Executor {
             return Route::Sequential;
         }
         if self.team.as_ref().map(|(k, _)| *k) != Some(size) {
-            self.team = Some((size, team::Team::new(size).map(std::sync::Arc::new)));
+            self.team = Some((size, team::Team::shared(size)));
         }
         match &self.team {
             Some((_, Some(_))) => Route::Team(size),

@@ -111,6 +111,35 @@ impl Team {
         Some(team)
     }
 
+    /// The calling thread's team of `size` participants, made on first use
+    /// and shared by every caller on this thread that asks for that size
+    /// while one of them holds it: many systems stepped from one thread then
+    /// use one set of threads instead of one set each (which on a many-core
+    /// machine would be hundreds of spinning threads), and systems stepped
+    /// from different threads still get teams of their own, so that they do
+    /// not wait for each other. `None` when the operating system refuses
+    /// the threads.
+    pub fn shared(size: usize) -> Option<Arc<Team>> {
+        thread_local! {
+            static TEAMS: std::cell::RefCell<Vec<(usize, std::sync::Weak<Team>)>> =
+                const { std::cell::RefCell::new(Vec::new()) };
+        }
+        TEAMS.with(|teams| {
+            let mut teams = teams.borrow_mut();
+            teams.retain(|(_, team)| team.strong_count() > 0);
+            if let Some(team) = teams
+                .iter()
+                .find(|(k, _)| *k == size)
+                .and_then(|(_, team)| team.upgrade())
+            {
+                return Some(team);
+            }
+            let team = Arc::new(Team::new(size)?);
+            teams.push((size, Arc::downgrade(&team)));
+            Some(team)
+        })
+    }
+
     /// Participants of a broadcast: the workers and the caller.
     pub fn size(&self) -> usize {
         self.workers.len() + 1
@@ -309,6 +338,25 @@ mod tests {
             hits.fetch_add(1, Ordering::Relaxed);
         });
         assert_eq!(hits.load(Ordering::Relaxed), 4);
+    }
+
+    #[test]
+    fn teams_of_one_size_are_shared_while_held() {
+        let a = Team::shared(5).expect("threads");
+        let b = Team::shared(5).expect("threads");
+        assert!(Arc::ptr_eq(&a, &b));
+        let c = Team::shared(6).expect("threads");
+        assert_eq!((a.size(), c.size()), (5, 6));
+        // Another thread gets a team of its own.
+        let other = std::thread::spawn(|| Arc::as_ptr(&Team::shared(5).expect("threads")) as usize)
+            .join()
+            .expect("no panic");
+        assert_ne!(other, Arc::as_ptr(&a) as usize);
+        // Released by everyone: the next caller gets a new team.
+        let weak = Arc::downgrade(&a);
+        drop((a, b));
+        assert!(weak.upgrade().is_none());
+        assert_eq!(Team::shared(5).expect("threads").size(), 5);
     }
 
     #[test]
