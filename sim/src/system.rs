@@ -643,10 +643,18 @@ impl ParticleSystem {
         integrator: &'static str,
     ) -> Result<(), SimError> {
         self.check_len(y.len())?;
-        if let Some(i) = y
-            .chunks_exact(6)
-            .position(|c| c.iter().any(|e| !e.is_finite()))
-        {
+        // Split over the threads of an integrator's step (see
+        // `derivative_at`); the first non-finite particle is looked for
+        // only when there is one.
+        let par = parallel::current().at_least(self.len(), PARALLEL_MIN_PARTICLES);
+        let finite = parallel::all_chunks(par, y.len(), 6 * FLAT_BLOCK, &|r| all_finite(&y[r]));
+        let bad = if finite {
+            None
+        } else {
+            y.chunks_exact(6)
+                .position(|c| c.iter().any(|e| !e.is_finite()))
+        };
+        if let Some(i) = bad {
             return Err(SimError::NonFiniteStep {
                 integrator,
                 time: self.t,
@@ -656,7 +664,14 @@ impl ParticleSystem {
         if !t.is_finite() {
             return Err(SimError::InvalidStep { dt: t - self.t });
         }
-        scatter(y, &mut self.x, &mut self.v);
+        parallel::for_chunks(
+            par,
+            [&mut self.x[..], &mut self.v[..]],
+            FLAT_BLOCK,
+            &|base, [x, v]| {
+                scatter(&y[6 * base..6 * (base + x.len())], x, v);
+            },
+        );
         self.t = t;
         self.apply_controls_committed();
         self.touch();

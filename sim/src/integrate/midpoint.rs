@@ -56,8 +56,7 @@ impl Integrator for Midpoint {
                     *yi += h * ki;
                 }
             });
-            Ok(())
-        })?;
-        sys.commit_state(y, t + h, NAME)
+            sys.commit_state(y, t + h, NAME)
+        })
     }
 }

@@ -62,8 +62,7 @@ impl Integrator for Rk4 {
                     *yi += s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
                 }
             });
-            Ok(())
-        })?;
-        sys.commit_state(y, t + h, NAME)
+            sys.commit_state(y, t + h, NAME)
+        })
     }
 }
