@@ -9,7 +9,7 @@
 //!
 //! ```text
 //! a · (1/b)  →  a / b      when 1/b has no other use (else one reciprocal, many products)
-//! a + (−b)   →  a − b      when −b has no other use
+//! a + (−b)   →  a − b      always (−b is computed only for its other uses)
 //! 1/√s, (1/√s)²  →  1/s, √s · (1/s)   when both are needed (the division
 //!                                     no longer waits for the square root)
 //! ```
@@ -95,7 +95,8 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
     let mut names: Vec<Option<TokenStream>> = vec![None; nodes.len()];
     let mut lets = Vec::new();
     let mut ops = 0;
-    // Nodes folded into their single user (1/b into a/b, −b into a − b).
+    // Nodes folded into their users: 1/b into a/b (its single user), −b
+    // into a − b (below).
     let mut folded = vec![false; nodes.len()];
     for (i, n) in nodes.iter().enumerate() {
         if !live[i] {
@@ -103,22 +104,34 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
         }
         let single =
             |id: Id, want: fn(&Node) -> bool| uses[id.index()] == 1 && want(&nodes[id.index()]);
-        match *n {
-            Node::Mul(a, b) => {
-                for x in [a, b] {
-                    if single(x, |n| matches!(n, Node::Recip(_))) {
-                        folded[x.index()] = true;
-                    }
+        if let Node::Mul(a, b) = *n {
+            for x in [a, b] {
+                if single(x, |n| matches!(n, Node::Recip(_))) {
+                    folded[x.index()] = true;
                 }
             }
-            Node::Add(a, b) => {
-                for x in [a, b] {
-                    if single(x, |n| matches!(n, Node::Neg(_))) {
-                        folded[x.index()] = true;
-                    }
+        }
+    }
+    // −b is subtracted by every sum that uses it (a + (−b) is a − b
+    // exactly), so it is computed only if something else needs its value.
+    let neg = |id: Id| matches!(nodes[id.index()], Node::Neg(_)) && consts[id.index()].is_none();
+    let mut value_uses = vec![0usize; nodes.len()];
+    for (i, n) in nodes.iter().enumerate() {
+        if live[i] {
+            let sum = matches!(n, Node::Add(..));
+            for c in n.children() {
+                if !(sum && neg(c)) {
+                    value_uses[c.index()] += 1;
                 }
             }
-            _ => {}
+        }
+    }
+    for r in roots {
+        value_uses[r.index()] += 1;
+    }
+    for i in 0..nodes.len() {
+        if live[i] && neg(g.node_id(i)) && value_uses[i] == 0 {
+            folded[i] = true;
         }
     }
     // 1/√s whose square 1/s is also needed: 1/s is computed from s directly
@@ -221,7 +234,7 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
             Node::Const(_) | Node::Input(_) | Node::Extern(_) => {
                 unreachable!("leaves handled above")
             }
-            Node::Add(a, b) => match (folded[a.index()], folded[b.index()]) {
+            Node::Add(a, b) => match (neg(a), neg(b)) {
                 (false, true) => {
                     let (x, y) = (o(a), o(inner(b)));
                     quote!(#x - #y)
@@ -304,5 +317,59 @@ fn method(recv: TokenStream, name: &str, arg: Option<TokenStream>) -> TokenStrea
     match arg {
         Some(a) => quote!(f64::#m(#recv, #a)),
         None => quote!(f64::#m(#recv)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sources() -> Sources {
+        Sources {
+            positions: vec!["a".into(), "b".into(), "c".into()],
+            params: Vec::new(),
+            velocities: false,
+        }
+    }
+
+    /// `(b − a)(c − a)`: the shared `−a` of both differences is not
+    /// computed, each sum is a subtraction.
+    #[test]
+    fn a_shared_negation_becomes_subtractions() {
+        let mut g = Graph::new();
+        let [a, b, c] = [0, 1, 2].map(|particle| g.input(Input::Pos { particle, axis: 0 }));
+        let (u, w) = (g.sub(b, a), g.sub(c, a));
+        let root = g.mul(u, w);
+        let p = emit(&g, &[root], &sources());
+        let code: Vec<String> = p.lets.iter().map(|l| l.to_string()).collect();
+        assert_eq!(p.ops, 3, "{code:#?}");
+        assert_eq!(
+            code.iter().filter(|l| l.contains("_x - x_a_x")).count(),
+            2,
+            "{code:#?}"
+        );
+    }
+
+    /// When `−a` is also needed by itself (here an output), it is computed
+    /// once for that use, and the sums still subtract `a`.
+    #[test]
+    fn a_negation_needed_elsewhere_is_computed_once() {
+        let mut g = Graph::new();
+        let [a, b, c] = [0, 1, 2].map(|particle| g.input(Input::Pos { particle, axis: 0 }));
+        let (u, w) = (g.sub(b, a), g.sub(c, a));
+        let minus_a = g.neg(a);
+        let p = emit(&g, &[u, w, minus_a], &sources());
+        let code: Vec<String> = p.lets.iter().map(|l| l.to_string()).collect();
+        assert_eq!(p.ops, 3, "{code:#?}");
+        assert_eq!(
+            code.iter().filter(|l| l.contains("= - ")).count(),
+            1,
+            "{code:#?}"
+        );
+        assert_eq!(
+            code.iter().filter(|l| l.contains("_x - x_a_x")).count(),
+            2,
+            "{code:#?}"
+        );
     }
 }

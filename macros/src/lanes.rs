@@ -99,30 +99,43 @@ pub fn emit_lanes(g: &Graph, roots: &[Id], src: &Sources, krate: &syn::Path) -> 
         Node::Recip(q) => recip_of[q.index()] == Some(id.index()),
         _ => false,
     };
-    // Nodes folded into their single user (1/b into a/b, −b into a − b);
-    // never an inverse square root, which is cheaper as a product.
+    // Nodes folded into their users: 1/b into a/b (its single user; never
+    // an inverse square root, which is cheaper as a product), −b into a − b
+    // (below).
     let mut folded = vec![false; nodes.len()];
     for (i, n) in nodes.iter().enumerate() {
         if !live[i] {
             continue;
         }
         let single = |id: Id| uses[id.index()] == 1;
-        match *n {
-            Node::Mul(a, b) => {
-                for x in [a, b] {
-                    if single(x) && matches!(nodes[x.index()], Node::Recip(_)) && !is_rsqrt(x) {
-                        folded[x.index()] = true;
-                    }
+        if let Node::Mul(a, b) = *n {
+            for x in [a, b] {
+                if single(x) && matches!(nodes[x.index()], Node::Recip(_)) && !is_rsqrt(x) {
+                    folded[x.index()] = true;
                 }
             }
-            Node::Add(a, b) => {
-                for x in [a, b] {
-                    if single(x) && matches!(nodes[x.index()], Node::Neg(_)) {
-                        folded[x.index()] = true;
-                    }
+        }
+    }
+    // −b is subtracted by every sum that uses it (a + (−b) is a − b
+    // exactly), so it is computed only if something else needs its value.
+    let neg = |id: Id| matches!(nodes[id.index()], Node::Neg(_)) && consts[id.index()].is_none();
+    let mut value_uses = vec![0usize; nodes.len()];
+    for (i, n) in nodes.iter().enumerate() {
+        if live[i] {
+            let sum = matches!(n, Node::Add(..));
+            for c in n.children() {
+                if !(sum && neg(c)) {
+                    value_uses[c.index()] += 1;
                 }
             }
-            _ => {}
+        }
+    }
+    for r in roots {
+        value_uses[r.index()] += 1;
+    }
+    for i in 0..nodes.len() {
+        if live[i] && neg(g.node_id(i)) && value_uses[i] == 0 {
+            folded[i] = true;
         }
     }
     let l_ty = LaneProgram::number_type();
@@ -226,7 +239,7 @@ pub fn emit_lanes(g: &Graph, roots: &[Id], src: &Sources, krate: &syn::Path) -> 
             Node::Const(_) | Node::Input(_) | Node::Extern(_) => {
                 unreachable!("leaves handled above")
             }
-            Node::Add(a, b) => match (folded[a.index()], folded[b.index()]) {
+            Node::Add(a, b) => match (neg(a), neg(b)) {
                 (false, true) => {
                     let (x, y) = (o(a), o(inner(b)));
                     quote!(#x - #y)
