@@ -266,6 +266,35 @@ impl Graph {
         live
     }
 
+    /// Whether `id` is a negation `−b`.
+    pub fn is_neg(&self, id: Id) -> bool {
+        matches!(self.node(id), Node::Neg(_))
+    }
+
+    /// The live negations (`live` from [`live`](Self::live)) whose value
+    /// nothing needs: every user is a sum, which an emitter writes as
+    /// `a − b` instead of `a + (−b)` (exactly the same number), and none is
+    /// an output in `roots`.
+    pub fn subtracted_negations(&self, roots: &[Id], live: &[bool]) -> Vec<bool> {
+        let mut value_uses = vec![0usize; self.nodes.len()];
+        for (i, n) in self.nodes.iter().enumerate() {
+            if live[i] {
+                let sum = matches!(n, Node::Add(..));
+                for c in n.children() {
+                    if !(sum && self.is_neg(c)) {
+                        value_uses[c.index()] += 1;
+                    }
+                }
+            }
+        }
+        for r in roots {
+            value_uses[r.index()] += 1;
+        }
+        (0..self.nodes.len())
+            .map(|i| live[i] && matches!(self.nodes[i], Node::Neg(_)) && value_uses[i] == 0)
+            .collect()
+    }
+
     /// The number of operations needed to compute `roots` as independent
     /// trees, without any sharing (the size before CSE).
     pub fn tree_ops(&self, roots: &[Id]) -> f64 {

@@ -118,26 +118,10 @@ pub fn emit_lanes(g: &Graph, roots: &[Id], src: &Sources, krate: &syn::Path) -> 
     }
     // −b is subtracted by every sum that uses it (a + (−b) is a − b
     // exactly), so it is computed only if something else needs its value.
-    let neg = |id: Id| matches!(nodes[id.index()], Node::Neg(_)) && consts[id.index()].is_none();
-    let mut value_uses = vec![0usize; nodes.len()];
-    for (i, n) in nodes.iter().enumerate() {
-        if live[i] {
-            let sum = matches!(n, Node::Add(..));
-            for c in n.children() {
-                if !(sum && neg(c)) {
-                    value_uses[c.index()] += 1;
-                }
-            }
-        }
+    for (f, subtracted) in folded.iter_mut().zip(g.subtracted_negations(roots, &live)) {
+        *f |= subtracted;
     }
-    for r in roots {
-        value_uses[r.index()] += 1;
-    }
-    for i in 0..nodes.len() {
-        if live[i] && neg(g.node_id(i)) && value_uses[i] == 0 {
-            folded[i] = true;
-        }
-    }
+    let neg = |id: Id| g.is_neg(id);
     let l_ty = LaneProgram::number_type();
     let splat = |c: f64| {
         let c = literal(c);

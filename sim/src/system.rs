@@ -607,11 +607,11 @@ impl ParticleSystem {
         self.check_len(dst.len())?;
         // The copies in and out are split over the threads of the
         // evaluation (inside an integrator's step): maps, the same bits.
-        let par = parallel::current().at_least(self.len(), PARALLEL_MIN_PARTICLES);
+        let par = flat_par(y.len());
         parallel::for_chunks(
             par,
             [&mut self.sx[..], &mut self.sv[..]],
-            FLAT_BLOCK,
+            FLAT_BLOCK / 6,
             &|base, [x, v]| {
                 scatter(&y[6 * base..6 * (base + x.len())], x, v);
             },
@@ -620,7 +620,7 @@ impl ParticleSystem {
         let result = self.compute_stage_forces(t, &mut f);
         if result.is_ok() {
             let (sv, w) = (&self.sv, &self.inv_mass);
-            parallel::for_chunks(par, [dst], 6 * FLAT_BLOCK, &|base, [dst]| {
+            parallel::for_chunks(par, [dst], FLAT_BLOCK, &|base, [dst]| {
                 let r = base / 6..(base + dst.len()) / 6;
                 write_derivative(dst, &sv[r.clone()], &f[r.clone()], &w[r]);
             });
@@ -646,8 +646,8 @@ impl ParticleSystem {
         // Split over the threads of an integrator's step (see
         // `derivative_at`); the first non-finite particle is looked for
         // only when there is one.
-        let par = parallel::current().at_least(self.len(), PARALLEL_MIN_PARTICLES);
-        let finite = parallel::all_chunks(par, y.len(), 6 * FLAT_BLOCK, &|r| all_finite(&y[r]));
+        let par = flat_par(y.len());
+        let finite = parallel::all_chunks(par, y.len(), FLAT_BLOCK, &|r| all_finite(&y[r]));
         let bad = if finite {
             None
         } else {
@@ -667,7 +667,7 @@ impl ParticleSystem {
         parallel::for_chunks(
             par,
             [&mut self.x[..], &mut self.v[..]],
-            FLAT_BLOCK,
+            FLAT_BLOCK / 6,
             &|base, [x, v]| {
                 scatter(&y[6 * base..6 * (base + x.len())], x, v);
             },
@@ -777,8 +777,17 @@ fn check_state(particle: usize, quantity: &'static str, q: &Vec3) -> Result<(), 
     }
 }
 
-/// Particles per block of the flat-state copies split over threads.
-const FLAT_BLOCK: usize = 1024;
+/// Numbers per block of the passes over the flat state split over threads
+/// (1,024 particles).
+pub(crate) const FLAT_BLOCK: usize = 6 * 1024;
+
+/// The threads a pass over `len` numbers of the flat state may use: those
+/// of the evaluation it runs beside (inside an integrator's step), for a
+/// system large enough to be split. Element-wise passes give the same bits
+/// either way.
+pub(crate) fn flat_par(len: usize) -> Par {
+    parallel::current().at_least(len, 6 * PARALLEL_MIN_PARTICLES)
+}
 
 fn scatter(y: &[f64], x: &mut [Vec3], v: &mut [Vec3]) {
     for ((chunk, xi), vi) in y.chunks_exact(6).zip(x.iter_mut()).zip(v.iter_mut()) {

@@ -205,13 +205,4 @@ pub(crate) fn axpy_into(out: &mut [f64], y: &[f64], h: f64, terms: &[(f64, &[f64
     });
 }
 
-/// Numbers per block of the passes over the flat state split over threads.
-pub(crate) const FLAT_BLOCK: usize = 6 * 1024;
-
-/// The threads a pass over `len` numbers of the flat state may use: those
-/// of the evaluation it runs beside (inside an integrator's step), for a
-/// system large enough to be split. Element-wise passes give the same bits
-/// either way.
-pub(crate) fn flat_par(len: usize) -> crate::parallel::Par {
-    crate::parallel::current().at_least(len, 6 * crate::PARALLEL_MIN_PARTICLES)
-}
+pub(crate) use crate::system::{flat_par, FLAT_BLOCK};
