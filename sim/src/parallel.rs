@@ -49,6 +49,15 @@
 //! cloth-128 step (6,135 context switches in 3,000 steps, against 36 with
 //! the team).
 //!
+//! The parts of the fused step are not cut evenly: the executor learns how
+//! fast each participant of the team ran its own part ([`Executor::shares`])
+//! and cuts the next step's parts to make them finish together. Virtual
+//! CPUs do not run at one speed (on the 2-core VM this was written on, one
+//! of the two often ran at 0.55 of the other's speed for seconds at a time:
+//! a busy neighbour on its physical core), and with even parts every step
+//! waited for the slower one. Every cut gives the same bits
+//! ([`SlabSchedule::sweep_part`]), so the balance changes the speed only.
+//!
 //! For the lowest overhead of the other evaluations with many threads, run
 //! the whole step loop inside the pool (`pool.install(|| integrator.run(...))`
 //! with [`Threads::Current`]): each evaluation is then a few fork–join
@@ -164,6 +173,104 @@ pub struct Executor {
     /// inside when the operating system refused the threads).
     #[cfg(feature = "parallel")]
     team: Option<(usize, Option<std::sync::Arc<team::Team>>)>,
+    /// What the team's participants ran, and how fast.
+    balance: Balance,
+}
+
+/// The speeds of a team's participants, learnt from the parts they ran, and
+/// the shares of the work that would make them finish together.
+///
+/// Participant `p` of a broadcast first claims part `p`
+/// ([`Executor::run_parts`]); when every part was run by its own
+/// participant, each part's rate `r_p = work_p / time_p` updates the
+/// participant's speed `s_p ← s_p + α (r_p − s_p)` (α = [`Balance::ALPHA`],
+/// the first measurement taken as it is), and the next shares are
+/// `s_p / Σ s`, none below [`Balance::MIN_SHARE`] of an even share. On
+/// equal cores the shares stay even; when one virtual CPU is slowed (a
+/// busy neighbour on its physical core, an interrupt storm) its part
+/// shrinks within a few evaluations instead of holding up every step.
+#[derive(Default)]
+struct Balance {
+    /// Learnt speeds (work per second); empty until the first measurement.
+    speed: Vec<f64>,
+    /// The shares handed out by the last [`Executor::shares`].
+    shares: Vec<f64>,
+    /// Per part of the current broadcast.
+    records: Vec<Record>,
+}
+
+/// Who ran a part and how long it took.
+#[derive(Default)]
+struct Record {
+    claimed: std::sync::atomic::AtomicBool,
+    by: std::sync::atomic::AtomicUsize,
+    nanos: std::sync::atomic::AtomicU64,
+    work: std::sync::atomic::AtomicUsize,
+}
+
+impl Balance {
+    /// Weight of a new measurement.
+    const ALPHA: f64 = 0.1;
+    /// Smallest share, as a fraction of an even share.
+    const MIN_SHARE: f64 = 0.25;
+
+    /// The shares for `width` parts.
+    fn shares(&mut self, width: usize) -> &[f64] {
+        if self.speed.len() != width {
+            self.speed.clear();
+        }
+        self.shares.clear();
+        if self.speed.is_empty() {
+            self.shares.resize(width, 1.0 / width.max(1) as f64);
+        } else {
+            let total: f64 = self.speed.iter().sum();
+            let floor = Self::MIN_SHARE / width as f64;
+            self.shares
+                .extend(self.speed.iter().map(|s| (s / total).max(floor)));
+        }
+        &self.shares
+    }
+
+    /// Learn from the records of a broadcast of `parts` parts on a team of
+    /// `size`: only when each part was run by its own participant.
+    fn learn(&mut self, parts: usize, size: usize) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let records = &self.records[..parts];
+        let own = parts == size
+            && records
+                .iter()
+                .enumerate()
+                .all(|(k, r)| r.by.load(Relaxed) == k);
+        if !own {
+            return;
+        }
+        let rates = records.iter().map(|r| {
+            let nanos = r.nanos.load(Relaxed).max(1) as f64;
+            r.work.load(Relaxed) as f64 / nanos * 1e9
+        });
+        if self.speed.len() != parts {
+            self.speed.clear();
+            self.speed.extend(rates);
+        } else {
+            for (s, r) in self.speed.iter_mut().zip(rates) {
+                *s += Self::ALPHA * (r - *s);
+            }
+        }
+        if !self.speed.iter().all(|s| s.is_finite() && *s > 0.0) {
+            self.speed.clear();
+        }
+    }
+}
+
+impl Clone for Balance {
+    /// The learnt speeds; the records are per broadcast.
+    fn clone(&self) -> Self {
+        Balance {
+            speed: self.speed.clone(),
+            shares: self.shares.clone(),
+            records: Vec::new(),
+        }
+    }
 }
 
 /// Where [`Executor::run_parts`] runs its parts.
@@ -306,48 +413,94 @@ impl Executor {
         }
     }
 
+    /// The shares of the work for [`width`](Self::width) parts under
+    /// `threads`: even, except on the hot team, where they follow the
+    /// speeds its participants showed on earlier parts (see [`Balance`]).
+    /// Cut part `k` to about `shares[k]` of the work, and pass the parts
+    /// to [`run_parts`](Self::run_parts) in that order.
+    pub fn shares(&mut self, threads: Threads, len: usize, min: usize) -> &[f64] {
+        let width = self.width(threads, len, min);
+        #[cfg(feature = "parallel")]
+        if !matches!(self.route(threads, len, min), Route::Team(_)) {
+            self.balance.speed.clear();
+        }
+        self.balance.shares(width)
+    }
+
     /// Run `job(k)` once for every part `k` of `0..parts`, at once on up
     /// to [`width`](Self::width) threads, and return when all have
-    /// returned. Called from outside a rayon pool (an integrator step) it
-    /// uses the executor's hot team, whose threads spin between calls, so a
-    /// loop of steps pays no thread wake-up per step (see [`team`]); inside
-    /// a pool it forks on that pool. The jobs run with [`current`]
-    /// sequential; what each computes must not depend on which thread runs
-    /// it (the parts are the caller's).
+    /// returned; `job` returns the work it did (in the units of `len`).
+    /// Called from outside a rayon pool (an integrator step) it uses the
+    /// executor's hot team, whose threads spin between calls, so a loop of
+    /// steps pays no thread wake-up per step (see [`team`]); inside a pool
+    /// it forks on that pool. The jobs run with [`current`] sequential;
+    /// what each computes must not depend on which thread runs it (the
+    /// parts are the caller's).
+    ///
+    /// On the team, participant `p` runs part `p` first, then any part not
+    /// yet claimed (a participant that is late does not hold up the
+    /// others); the time each took for its own part tunes the next
+    /// [`shares`](Self::shares).
     pub fn run_parts(
         &mut self,
         threads: Threads,
         len: usize,
         min: usize,
         parts: usize,
-        job: &(dyn Fn(usize) + Sync),
+        job: &(dyn Fn(usize) -> usize + Sync),
     ) {
         let sequential = |k: usize| scoped(Par::SEQUENTIAL, || job(k));
         #[cfg(feature = "parallel")]
         match self.route(threads, len, min) {
-            Route::Sequential => (0..parts).for_each(sequential),
-            Route::Rayon => fork(0..parts, &sequential),
-            Route::Team(_) => {
+            Route::Sequential => (0..parts).for_each(|k| {
+                sequential(k);
+            }),
+            Route::Rayon => fork(0..parts, &|k| {
+                sequential(k);
+            }),
+            Route::Team(size) => {
+                use std::sync::atomic::Ordering::{AcqRel, Relaxed};
                 let Some((_, Some(team))) = &self.team else {
                     unreachable!("the route built the team")
                 };
-                // Each participant claims the next part until none is left:
-                // a faster thread (virtual CPUs' speeds differ from moment
-                // to moment) takes more of them.
-                let next = std::sync::atomic::AtomicUsize::new(0);
-                team.broadcast(&|_| loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if k >= parts {
-                        break;
+                let records = &mut self.balance.records;
+                if records.len() < parts {
+                    records.resize_with(parts, Record::default);
+                }
+                for r in &records[..parts] {
+                    r.claimed.store(false, Relaxed);
+                    r.by.store(usize::MAX, Relaxed);
+                }
+                let records = &records[..parts];
+                let claim = |k: usize, p: usize| {
+                    let r = &records[k];
+                    if r.claimed.swap(true, AcqRel) {
+                        return;
                     }
-                    sequential(k);
+                    let start = std::time::Instant::now();
+                    let work = sequential(k);
+                    let nanos = u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                    r.nanos.store(nanos, Relaxed);
+                    r.work.store(work, Relaxed);
+                    r.by.store(p, Relaxed);
+                };
+                team.broadcast(&|p| {
+                    if p < parts {
+                        claim(p, p);
+                    }
+                    (0..parts).for_each(|k| claim(k, p));
                 });
+                // The broadcast's return orders every participant's
+                // records before this.
+                self.balance.learn(parts, size);
             }
         }
         #[cfg(not(feature = "parallel"))]
         {
             let _ = (threads, len, min);
-            (0..parts).for_each(sequential);
+            (0..parts).for_each(|k| {
+                sequential(k);
+            });
         }
     }
 }
@@ -698,22 +851,56 @@ impl SlabSchedule {
     /// even slab; `None` when there are wide items (which
     /// may touch any particle, so the particles cannot be shared out).
     pub fn parts(&self, count: usize) -> Option<Vec<Range<usize>>> {
+        let mut parts = Vec::new();
+        let equal = vec![1.0; count.max(1)];
+        self.parts_weighted(&equal, &mut parts).then_some(parts)
+    }
+
+    /// Cut the slabs into parts of consecutive slabs as [`parts`](Self::parts)
+    /// does, part `k` holding about the fraction `shares[k] / Σ shares` of
+    /// the slabs (at least two, cut at even slabs), into `out`; false (and
+    /// `out` empty) when there are wide items. With fewer than two slabs
+    /// per share the shares are ignored and the slabs cut evenly into as
+    /// many parts as fit.
+    ///
+    /// Any cut gives every particle the same bits (see
+    /// [`sweep_part`](Self::sweep_part)), so the shares may change from one
+    /// evaluation to the next, to follow the speeds of the threads
+    /// ([`Executor::shares`]).
+    pub fn parts_weighted(&self, shares: &[f64], out: &mut Vec<Range<usize>>) -> bool {
+        out.clear();
         if !self.wide.is_empty() {
-            return None;
+            return false;
         }
         let slabs = self.starts.len() - 1;
-        let count = count.clamp(1, (slabs / 2).max(1));
-        let mut cuts: Vec<usize> = (0..=count)
-            .map(|p| {
-                if p == count {
-                    slabs
-                } else {
-                    (p * slabs / count) & !1
-                }
-            })
-            .collect();
-        cuts.dedup();
-        Some(cuts.windows(2).map(|c| c[0]..c[1]).collect())
+        let total: f64 = shares.iter().sum();
+        let weighted = slabs >= 2 * shares.len()
+            && total > 0.0
+            && shares.iter().all(|s| s.is_finite() && *s >= 0.0);
+        let count = if weighted {
+            shares.len()
+        } else {
+            shares.len().clamp(1, (slabs / 2).max(1))
+        };
+        let (mut start, mut sum) = (0, 0.0);
+        let mut each = shares.iter();
+        for k in 0..count {
+            let end = if k + 1 == count {
+                slabs
+            } else if weighted {
+                sum += each.next().copied().unwrap_or(0.0);
+                let at = ((sum / total * slabs as f64).round() as usize) & !1;
+                // Two slabs at least for this part and for each one after.
+                at.clamp(start + 2, (slabs - 2 * (count - 1 - k)) & !1)
+            } else {
+                ((k + 1) * slabs / count) & !1
+            };
+            if end > start {
+                out.push(start..end);
+                start = end;
+            }
+        }
+        true
     }
 
     /// The particles a part of [`parts`](Self::parts) owns: those of its
@@ -974,9 +1161,29 @@ mod tests {
         );
         let slabs = len.div_ceil(sched.width());
         assert!(slabs >= 8);
-        for count in 1..=5 {
-            let parts = sched.parts(count).expect("no wide items");
+        let even: Vec<Vec<f64>> = (1..=5).map(|count| vec![1.0; count]).collect();
+        let uneven = [
+            vec![4.0, 1.0],
+            vec![0.2, 1.0],
+            vec![1.0, 3.0, 0.5],
+            vec![0.0, 1.0],
+        ];
+        for shares in even.iter().chain(&uneven) {
+            let count = shares.len();
+            let mut parts = Vec::new();
+            assert!(sched.parts_weighted(shares, &mut parts), "no wide items");
             assert_eq!(parts.len(), count, "{slabs} slabs");
+            assert!(parts.iter().all(|p| p.len() >= 2), "{parts:?}");
+            if count == 2 {
+                // The first part's fraction of the slabs follows its share
+                // (to the even slab, and at least two slabs).
+                let want = shares[0] / (shares[0] + shares[1]) * slabs as f64;
+                let got = parts[0].len() as f64;
+                assert!(
+                    (got - want).abs() <= 1.0 || got == 2.0,
+                    "{shares:?}: {parts:?}"
+                );
+            }
             let mut got = vec![f64::NAN; len];
             let mut next = 0;
             for part in parts {
@@ -1019,10 +1226,50 @@ mod tests {
                 got.iter()
                     .zip(&reference)
                     .all(|(a, b)| a.to_bits() == b.to_bits()),
-                "{count} parts changed the order of summation"
+                "{shares:?}: the parts changed the order of summation"
             );
         }
         assert_eq!(SlabSchedule::new(len, &self::spans(len), 8).parts(2), None);
+    }
+
+    #[test]
+    fn the_balance_gives_a_slower_participant_a_smaller_share() {
+        use std::sync::atomic::Ordering::Relaxed;
+        let mut balance = Balance::default();
+        assert_eq!(balance.shares(2), [0.5, 0.5], "even before any measurement");
+        let run = |balance: &mut Balance, times: [u64; 2], by: [usize; 2]| {
+            balance.records.resize_with(2, Record::default);
+            for (k, r) in balance.records.iter().enumerate() {
+                r.by.store(by[k], Relaxed);
+                r.nanos.store(times[k], Relaxed);
+                r.work.store(1000, Relaxed);
+            }
+            balance.learn(2, 2);
+        };
+        // Participant 1 takes three times as long for the same work.
+        run(&mut balance, [100_000, 300_000], [0, 1]);
+        let shares = balance.shares(2).to_vec();
+        assert!((shares[0] - 0.75).abs() < 1e-12 && (shares[1] - 0.25).abs() < 1e-12);
+        // A part run by another participant teaches nothing.
+        run(&mut balance, [300_000, 100_000], [0, 0]);
+        assert_eq!(balance.shares(2), &shares[..]);
+        // Equal speeds again: the shares move back towards even, by the
+        // weight of a measurement each time, and get there.
+        run(&mut balance, [100_000, 100_000], [0, 1]);
+        let after = balance.shares(2)[0];
+        assert!(after < 0.75 && after > 0.5, "{after}");
+        for _ in 0..200 {
+            run(&mut balance, [100_000, 100_000], [0, 1]);
+        }
+        assert!((balance.shares(2)[0] - 0.5).abs() < 1e-6);
+        // A participant that has stalled keeps a part of its own, so its
+        // speed is still measured.
+        let mut stalled = Balance::default();
+        run(&mut stalled, [1, u64::MAX / 2], [0, 1]);
+        let floor = Balance::MIN_SHARE / 2.0;
+        assert!(stalled.shares(2)[1] >= floor);
+        // Another width starts from even shares.
+        assert_eq!(balance.shares(3), [1.0 / 3.0; 3]);
     }
 
     #[test]

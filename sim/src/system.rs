@@ -446,9 +446,11 @@ impl ParticleSystem {
             return None;
         }
         let n = self.len();
-        let width = self.executor.width(self.threads, n, PARALLEL_MIN_PARTICLES);
+        let shares = self
+            .executor
+            .shares(self.threads, n, PARALLEL_MIN_PARTICLES);
         self.parts.clear();
-        self.parts.extend_from_slice(self.forces.parts(n, width)?);
+        self.parts.extend_from_slice(self.forces.parts(n, shares)?);
         // The parts cover the particles in order: the ranges lent out below
         // are disjoint.
         let mut end = 0;
@@ -491,6 +493,7 @@ impl ParticleSystem {
             if !fine {
                 ok.store(false, std::sync::atomic::Ordering::Relaxed);
             }
+            parts[k].len()
         };
         executor.run_parts(*threads, n, PARALLEL_MIN_PARTICLES, parts.len(), &job);
         Some(ok.into_inner())

@@ -417,14 +417,15 @@ impl ForceSet {
         })
     }
 
-    /// Cut the particles `0..n` into at most `threads` consecutive parts
-    /// whose forces [`apply_part`](Self::apply_part) computes on their own,
-    /// each with exactly the bits of [`apply`](Self::apply). Available when
+    /// Cut the particles `0..n` into consecutive parts, part `k` about
+    /// `shares[k]` of them, whose forces [`apply_part`](Self::apply_part)
+    /// computes on their own, each with exactly the bits of
+    /// [`apply`](Self::apply) whatever the cut. Available when
     /// the set holds gravity, drag and one group of [`DampedSpring`]s laid
     /// out in runs (a cloth: [`SpringCache::parts`]); `None` otherwise.
     ///
     /// [`SpringCache::parts`]: super::spring::SpringCache
-    pub(crate) fn parts(&mut self, n: usize, threads: usize) -> Option<&[Range<usize>]> {
+    pub(crate) fn parts(&mut self, n: usize, shares: &[f64]) -> Option<&[Range<usize>]> {
         if n == 0 {
             return None;
         }
@@ -444,7 +445,7 @@ impl ForceSet {
             DampedSpring::prepare(&group.forces, &mut group.cache);
             group.dirty = false;
         }
-        group.cache.parts(&group.forces, n, threads)
+        group.cache.parts(&group.forces, n, shares)
     }
 
     /// Set `f`, the accumulators of the particles `range` (part `k` of the

@@ -107,11 +107,12 @@ pub struct SpringCache {
     soa: Vec<Mutex<Vec<f64>>>,
     batched: bool,
     /// The slabs and the particles of each part of the last
-    /// [`parts`](Self::parts), and the particle and thread counts they were
-    /// made for.
+    /// [`parts`](Self::parts), and the particle count they were made for;
+    /// the next cut, compared with the last before it replaces it.
     parts: Vec<Range<usize>>,
     part_particles: Vec<Range<usize>>,
-    parts_for: Option<(usize, usize)>,
+    parts_for: Option<usize>,
+    next_parts: Vec<Range<usize>>,
     /// Which pieces (batched) or springs (scalar) run together on one
     /// thread, for the particle count the schedule was built for.
     schedule: Option<SlabSchedule>,
@@ -197,27 +198,34 @@ impl SpringCache {
         self.schedule.as_ref().expect("just built")
     }
 
-    /// Cut the particles `0..n` into at most `threads` consecutive parts
-    /// whose forces [`apply_part`](Self::apply_part) computes on their own
-    /// (at once, on different threads), each with exactly the bits of
-    /// [`apply`](Self::apply); `None` when the group's layout does not
-    /// allow it (no runs, or pieces wider than a slab).
+    /// Cut the particles `0..n` into consecutive parts, part `k` about
+    /// `shares[k]` of them ([`SlabSchedule::parts_weighted`]), whose forces
+    /// [`apply_part`](Self::apply_part) computes on their own (at once, on
+    /// different threads), each with exactly the bits of
+    /// [`apply`](Self::apply) whatever the cut; `None` when the group's
+    /// layout does not allow it (no runs, or pieces wider than a slab).
     pub(crate) fn parts(
         &mut self,
         springs: &[DampedSpring],
         n: usize,
-        threads: usize,
+        shares: &[f64],
     ) -> Option<&[Range<usize>]> {
         if !self.batched {
             return None;
         }
         let fresh = self.schedule.as_ref().map(SlabSchedule::len) == Some(n);
-        if !fresh || self.parts_for != Some((n, threads)) {
-            let schedule = self.schedule(springs, n);
-            let slabs = schedule.parts(threads).unwrap_or_default();
-            self.part_particles = slabs.iter().map(|s| schedule.part_particles(s)).collect();
-            self.parts = slabs;
-            self.parts_for = Some((n, threads));
+        if !fresh {
+            self.schedule(springs, n);
+            self.parts_for = None;
+        }
+        let schedule = self.schedule.as_ref().expect("built above");
+        schedule.parts_weighted(shares, &mut self.next_parts);
+        if self.parts_for != Some(n) || self.next_parts != self.parts {
+            std::mem::swap(&mut self.parts, &mut self.next_parts);
+            self.part_particles.clear();
+            self.part_particles
+                .extend(self.parts.iter().map(|s| schedule.part_particles(s)));
+            self.parts_for = Some(n);
             self.soa
                 .resize_with(self.parts.len().max(self.soa.len()), Default::default);
         }
@@ -818,6 +826,68 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn parts_cut_at_any_shares_give_the_bits_of_the_whole_evaluation() {
+        // The executor moves the cut between evaluations to follow the
+        // threads' speeds; every cut must give every particle the same bits.
+        let (x, v, springs) = grid(60, false);
+        let mass = vec![1.0; x.len()];
+        let ctx = ForceContext {
+            x: &x,
+            v: &v,
+            mass: &mass,
+            t: 0.0,
+        };
+        let mut cache = SpringCache::default();
+        DampedSpring::prepare(&springs, &mut cache);
+        let mut whole = vec![Vec3::zeros(); x.len()];
+        cache.apply(&springs, &ctx, &mut whole);
+        let mut cuts = Vec::new();
+        for shares in [
+            &[1.0][..],
+            &[1.0, 1.0],
+            &[3.0, 1.0],
+            &[1.0, 7.0],
+            &[0.01, 1.0],
+            &[1.0, 2.0, 1.0],
+            &[5.0, 1.0, 1.0, 0.5],
+        ] {
+            let parts = cache
+                .parts(&springs, x.len(), shares)
+                .expect("a grid has parts")
+                .to_vec();
+            cuts.push(parts.clone());
+            assert_eq!(parts.len(), shares.len(), "{shares:?}");
+            let mut got = vec![Vec3::repeat(f64::NAN); x.len()];
+            let mut done = vec![false; x.len()];
+            for (k, r) in parts.iter().enumerate() {
+                let f = &mut got[r.clone()];
+                f.fill(Vec3::zeros());
+                let base = r.start;
+                cache.apply_part(k, &ctx, f, &mut |s, _| {
+                    for i in s {
+                        assert!(!done[base + i], "particle {} finished twice", base + i);
+                        done[base + i] = true;
+                    }
+                });
+            }
+            assert!(
+                done.iter().all(|d| *d),
+                "{shares:?}: a particle was not finished"
+            );
+            assert!(
+                whole.iter().zip(&got).all(|(a, b)| a
+                    .iter()
+                    .zip(b.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits())),
+                "{shares:?}: the cut changed the result"
+            );
+        }
+        // The shares move the cut: a larger first share, a longer first part.
+        let first = |c: &Vec<Range<usize>>| c[0].len();
+        assert!(first(&cuts[2]) > first(&cuts[1]) && first(&cuts[1]) > first(&cuts[3]));
     }
 
     #[test]
