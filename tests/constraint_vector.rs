@@ -6,7 +6,8 @@
 //! * A time-dependent `C` (a pin to a moving point) has `Ċ = J v + ∂C/∂t`.
 
 // The generated constants are what is tested; component loops index J, Ċ and v alike.
-#![allow(clippy::assertions_on_constants, clippy::needless_range_loop)]
+// The generated structs' solver methods are not all called here.
+#![allow(dead_code, clippy::assertions_on_constants, clippy::needless_range_loop)]
 
 use phasespace::prelude::*;
 use phasespace::sim::constraint::{Coincidence, MovingPin};
@@ -113,4 +114,45 @@ fn a_time_dependent_cdot_includes_the_partial_time_derivative() {
     }
     // A static constraint says so.
     assert!(!<Coincidence as Constraint<2, 3>>::TIME_DEPENDENT);
+}
+
+/// `|b − a|`: translation invariant, like `distance`.
+#[constraint]
+fn reversed_length(a: Vec3, b: Vec3) -> f64 {
+    (b - a).norm()
+}
+
+/// Not translation invariant: the slots' Jacobians are unrelated.
+#[constraint]
+fn two_norms(a: Vec3, b: Vec3) -> f64 {
+    a.norm() + b.norm()
+}
+
+#[test]
+fn mirrored_slots_are_found_where_the_jacobians_are_exact_negations() {
+    use phasespace::sim::constraint::{Angle, Distance, TriangleArea};
+    assert_eq!(Distance::MIRRORS, [None, Some(0)]);
+    assert_eq!(ReversedLength::MIRRORS, [None, Some(0)]);
+    assert_eq!(TwoNorms::MIRRORS, [None, None]);
+    // Three slots: J_a = −(J_b + J_c), no single mirror.
+    assert_eq!(TriangleArea::MIRRORS, [None; 3]);
+    assert_eq!(Angle::MIRRORS, [None; 3]);
+    // C = a − b: J_b = −J_a, but with zero entries, whose negation is not
+    // the same bits (−0): not claimed.
+    assert_eq!(Coincidence::MIRRORS, [None, None]);
+    // The claim holds numerically at random states.
+    let mut seed = 0x2545_F491_4F6C_DD1Du64;
+    let mut rnd = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let c = ReversedLength { particles: [0, 1] };
+    for _ in 0..1000 {
+        let x = [0, 1].map(|_| Vec3::new(rnd(), rnd(), rnd()));
+        let e = c.eval(&x, &[Vec3::zeros(); 2], 0.0);
+        let bits = |v: Vec3| v.map(f64::to_bits);
+        assert_eq!(bits(e.jac[0][1]), bits(-e.jac[0][0]));
+    }
 }

@@ -26,7 +26,7 @@ use crate::ctxt::Ctxt;
 use crate::derive::{derive, Derived};
 use crate::dump;
 use crate::emit::{emit, Program, Sources};
-use crate::ir::{Graph, Id};
+use crate::ir::{Graph, Id, Node};
 use crate::lanes::{emit_lanes, LaneProgram};
 use crate::parse;
 use crate::reassoc;
@@ -327,6 +327,28 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
         dcdot_of(&p_second),
     );
 
+    // Slots whose Jacobian is exactly the negation of an earlier slot's.
+    let negates = |x: Id, y: Id| match (g.node(x), g.node(y)) {
+        (Node::Neg(a), _) if *a == y => true,
+        (_, Node::Neg(b)) if *b == x => true,
+        (Node::Const(a), Node::Const(b)) => {
+            let (a, b) = (f64::from_bits(*a), f64::from_bits(*b));
+            a != 0.0 && a == -b
+        }
+        _ => false,
+    };
+    let mirrors = (0..*n).map(|i| {
+        let mirror = (0..i).find(|&j| {
+            d.jac
+                .iter()
+                .all(|row| (0..3).all(|a| negates(row[3 * i + a], row[3 * j + a])))
+        });
+        match mirror {
+            Some(j) => quote!(::core::option::Option::Some(#j)),
+            None => quote!(::core::option::Option::None),
+        }
+    });
+
     let name_str = fn_name.to_string();
     let param_strs = params.iter().map(|p| p.to_string());
     let n_params = params.len();
@@ -423,6 +445,7 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
             const NAME: &'static str = #name_str;
             const PARAMETERS: &'static [&'static str] = &[#(#param_strs),*];
             const TIME_DEPENDENT: bool = #time;
+            const MIRRORS: [::core::option::Option<usize>; #n] = [#(#mirrors),*];
 
             #[inline]
             fn particles(&self) -> [usize; #n] {

@@ -120,6 +120,15 @@ pub trait Constraint<const N: usize, const D: usize>: Clone + Send + Sync + 'sta
     const PARAMETERS: &'static [&'static str];
     /// Whether `C` depends on time explicitly (then `Ċ` includes `∂C/∂t`).
     const TIME_DEPENDENT: bool;
+    /// `MIRRORS[i] = Some(j)` (with `j < i`) when slot `i`'s Jacobian is
+    /// the negation of slot `j`'s, `∂C/∂xᵢ = −∂C/∂xⱼ`, in every component
+    /// and exactly (the generated code computes it as `−J_j`): a
+    /// translation-invariant constraint of two particles, such as
+    /// `|a − b| − r`. The force on slot `i` is then exactly the negated
+    /// force on slot `j` (`Σ_k s_k (−J_jk) = −Σ_k s_k J_jk` in floating
+    /// point too), and the batched kernels compute it once. `#[constraint]`
+    /// finds the mirrors in its derivative graph; the default claims none.
+    const MIRRORS: [Option<usize>; N] = [None; N];
 
     /// The particle indices, in the order of the function's `Vec3` arguments.
     fn particles(&self) -> [usize; N];

@@ -102,6 +102,16 @@
 //! hand-written kernel reads coordinate arrays transposed once per
 //! particle and sums near slots in registers.
 //!
+//! A slot whose Jacobian is exactly the negation of another's
+//! ([`Constraint::MIRRORS`]: `b` of `|a − b| − r`) gets no terms of its
+//! own: the sweep subtracts the other slot's terms at its particles, which
+//! is exactly what adding its own would add (`−T_j` computed as
+//! `Σ s (−J_j)` is the same number, up to the sign of a zero term). That
+//! saves a quarter of the per-chunk term work of a distance spring (its
+//! products, interleaving and stores): `spring_force` went from 1.32, 1.27,
+//! 1.25 to 1.25, 1.25, 1.19 (three runs of each build in turn,
+//! `SPRING_RATIO=5`), forces bit-identical on a chain test.
+//!
 //! Within a cluster the order of the terms is fixed (by slot), so the result does
 //! not depend on the threads. A piece writes only its own particles and
 //! those between them (adding zero), all inside its slab's window.
@@ -360,6 +370,10 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
             *s = -ks * *c - kd * *cdot;
         }
         for (i, terms) in terms.iter_mut().enumerate() {
+            if C::MIRRORS[i].is_some() {
+                // −T_j, read from slot j's terms by the sweep.
+                continue;
+            }
             let mut t = [zero.0; 3];
             for (a, t) in t.iter_mut().enumerate() {
                 let mut sum = e.jac[0][i][a] * s[0];
@@ -380,14 +394,20 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
     }
     // Zeros around each slot's terms (over a partial last chunk's unused
     // lanes too: PAD ≥ 9).
-    for terms in terms.iter_mut() {
-        terms[..PAD].fill(MaybeUninit::new(0.0));
-        terms[PAD + 3 * len..2 * PAD + 3 * len].fill(MaybeUninit::new(0.0));
+    for (i, terms) in terms.iter_mut().enumerate() {
+        if C::MIRRORS[i].is_none() {
+            terms[..PAD].fill(MaybeUninit::new(0.0));
+            terms[PAD + 3 * len..2 * PAD + 3 * len].fill(MaybeUninit::new(0.0));
+        }
     }
-    // SAFETY: every number of 0 … 2 PAD + 3 len − 1 is now written.
+    // A mirrored slot's terms are its mirror's, negated in the sweep.
+    let own = |i: usize| C::MIRRORS[i].unwrap_or(i);
+    // SAFETY: every number of 0 … 2 PAD + 3 len − 1 of a slot that is not
+    // mirrored is now written.
     let terms: [&[f64]; N] = std::array::from_fn(|i| unsafe {
-        std::slice::from_raw_parts(terms[i].as_ptr().cast::<f64>(), 2 * PAD + 3 * len)
+        std::slice::from_raw_parts(terms[own(i)].as_ptr().cast::<f64>(), 2 * PAD + 3 * len)
     });
+    let negated: [bool; N] = std::array::from_fn(|i| C::MIRRORS[i].is_some());
     // The slots by first particle, cut into clusters of slots at most
     // MERGE particles from the cluster's first; one sweep per cluster.
     let mut order: [usize; N] = std::array::from_fn(|i| i);
@@ -402,7 +422,15 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
         }
         // SAFETY: AVX2 (caller); the cluster's particles lo … p0[last] +
         // len − 1 lie in the window (asserted above).
-        unsafe { sweep(&order[c..e], &p0, &terms, len, acc.add(3 * (lo - base))) };
+        unsafe {
+            sweep(
+                &order[c..e],
+                &p0,
+                (&terms, &negated),
+                len,
+                acc.add(3 * (lo - base)),
+            )
+        };
         c = e;
     }
     true
@@ -437,7 +465,7 @@ const TERMS: usize = 2 * PAD + 3 * (PIECE + W);
 unsafe fn sweep<const N: usize>(
     cluster: &[usize],
     p0: &[usize; N],
-    terms: &[&[f64]; N],
+    (terms, negated): (&[&[f64]; N], &[bool; N]),
     len: usize,
     acc: *mut f64,
 ) {
@@ -453,9 +481,16 @@ unsafe fn sweep<const N: usize>(
         // j + 4 ≤ n (caller).
         unsafe {
             let mut sum = _mm256_loadu_pd(terms[cluster[0]].as_ptr().add(from[0] + j));
+            if negated[cluster[0]] {
+                sum = _mm256_xor_pd(sum, _mm256_set1_pd(-0.0));
+            }
             for i in 1..slots {
                 let t = _mm256_loadu_pd(terms[cluster[i]].as_ptr().add(from[i] + j));
-                sum = _mm256_add_pd(sum, t);
+                sum = if negated[cluster[i]] {
+                    _mm256_sub_pd(sum, t)
+                } else {
+                    _mm256_add_pd(sum, t)
+                };
             }
             let a = acc.add(j);
             _mm256_storeu_pd(a, _mm256_add_pd(_mm256_loadu_pd(a), sum));
@@ -464,8 +499,16 @@ unsafe fn sweep<const N: usize>(
     }
     while j < n {
         let mut sum = terms[cluster[0]][from[0] + j];
+        if negated[cluster[0]] {
+            sum = -sum;
+        }
         for i in 1..slots {
-            sum += terms[cluster[i]][from[i] + j];
+            let t = terms[cluster[i]][from[i] + j];
+            sum = if negated[cluster[i]] {
+                sum - t
+            } else {
+                sum + t
+            };
         }
         // SAFETY: j < n (caller).
         unsafe { *acc.add(j) += sum };
