@@ -7,7 +7,11 @@
 
 // The generated constants are what is tested; component loops index J, Ċ and v alike.
 // The generated structs' solver methods are not all called here.
-#![allow(dead_code, clippy::assertions_on_constants, clippy::needless_range_loop)]
+#![allow(
+    dead_code,
+    clippy::assertions_on_constants,
+    clippy::needless_range_loop
+)]
 
 use phasespace::prelude::*;
 use phasespace::sim::constraint::{Coincidence, MovingPin};

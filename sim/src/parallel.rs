@@ -415,7 +415,9 @@ impl Executor {
 
     /// The shares of the work for [`width`](Self::width) parts under
     /// `threads`: even, except on the hot team, where they follow the
-    /// speeds its participants showed on earlier parts (see [`Balance`]).
+    /// speeds its participants showed on their own parts of earlier calls:
+    /// `s_p ← s_p + α (work_p / time_p − s_p)` with α = 0.1, shares
+    /// `s_p / Σ s`, none below a quarter of an even share.
     /// Cut part `k` to about `shares[k]` of the work, and pass the parts
     /// to [`run_parts`](Self::run_parts) in that order.
     pub fn shares(&mut self, threads: Threads, len: usize, min: usize) -> &[f64] {

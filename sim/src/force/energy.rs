@@ -25,13 +25,18 @@
 //! diagonal entries were non-positive, which does not prove definiteness.)
 //!
 //! A group is evaluated by the batched kernel of [`batch`]: runs of forces
-//! whose particles advance together are vectorised across forces.
+//! whose particles advance together are vectorised across forces. A group
+//! of two-particle constraints whose second slot mirrors the first
+//! ([`Constraint::MIRRORS`], as for `|a − b| − r`) runs instead on the
+//! hand-written spring's kernel with the constraint's lane program as its
+//! law ([`pairs`]), on CPUs with AVX2 and without AVX-512.
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 mod batch;
+mod pairs;
 
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
 use crate::constraint::Constraint;
@@ -86,6 +91,9 @@ pub struct EnergyCache<C, const N: usize, const D: usize> {
     layout: batch::Layout<C, N, D>,
     /// Built for the particle count it holds; rebuilt when it changes.
     schedule: Option<SlabSchedule>,
+    /// For a group of mirrored pairs on an AVX2 CPU, the spring kernel's
+    /// layout, which then evaluates the group ([`pairs`]).
+    pairs: Option<crate::force::spring::SpringCache>,
 }
 
 impl<C, const N: usize, const D: usize> Default for EnergyCache<C, N, D> {
@@ -93,6 +101,7 @@ impl<C, const N: usize, const D: usize> Default for EnergyCache<C, N, D> {
         Self {
             layout: batch::Layout::default(),
             schedule: None,
+            pairs: None,
         }
     }
 }
@@ -162,6 +171,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
     fn prepare(forces: &[Self], cache: &mut EnergyCache<C, N, D>) {
         cache.layout = batch::Layout::new(forces);
         cache.schedule = None;
+        cache.pairs = pairs::cache(forces);
     }
 
     /// The group by the batched kernel of `batch`, its pieces on a
@@ -178,6 +188,10 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
         if cache.layout.forces != forces.len() {
             // Not prepared for this group (a direct call): derive it now.
             Self::prepare(forces, cache);
+        }
+        if let Some(springs) = cache.pairs.as_mut() {
+            let law = pairs::Pairs { forces, t: ctx.t };
+            return law.apply(springs, ctx, f);
         }
         if !cache.layout.usable {
             // Too large for the compact layout: the plain loop.

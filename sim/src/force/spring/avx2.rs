@@ -78,6 +78,43 @@ fn lanes(n: usize) -> __m256d {
     _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_set1_epi64x(n), ramp))
 }
 
+/// What the chunks of a piece compute: the forces on the `a` particles of
+/// four consecutive pairs of a run, `a0 + k + i` and `b0 + k + i`, lanes
+/// outside `keep` exactly zero (the `b` particles get their negation). The
+/// hand-written spring law is [`Spring`]; a generated constraint of two
+/// mirrored particles ([`crate::constraint::Constraint::MIRRORS`]) is the
+/// energy group's law.
+pub(crate) trait PairLaw {
+    /// # Safety
+    /// AVX2 and FMA (the implementation is inlined into this module's
+    /// kernels, which are compiled with them), and the state arrays padded
+    /// by 4 numbers past the run.
+    unsafe fn forces(&self, run: &Run, st: &State, k: usize, keep: __m256d) -> [__m256d; 3];
+}
+
+/// The damped spring of eq. 1, rearranged as the module docs say.
+pub(super) struct Spring;
+
+impl PairLaw for Spring {
+    #[inline(always)]
+    unsafe fn forces(&self, run: &Run, st: &State, k: usize, keep: __m256d) -> [__m256d; 3] {
+        // SAFETY: AVX2 and FMA, padded state (caller).
+        unsafe { forces(run, st, k, keep) }
+    }
+}
+
+/// Four numbers of each coordinate array from index `i`: a particle
+/// chunk's `[x, y, z]` lanes.
+///
+/// # Safety
+/// AVX2, and `i + 4 ≤` every array's length (the state arrays are padded).
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn load3(s: [&[f64]; 3], i: usize) -> [__m256d; 3] {
+    // SAFETY: the caller guarantees 4 numbers from i.
+    unsafe { [load(s[0], i), load(s[1], i), load(s[2], i)] }
+}
+
 /// The forces on the `a` particles of the 4 springs of `run` from its
 /// `k`-th, lanes outside `keep` exactly zero.
 ///
@@ -170,7 +207,14 @@ unsafe fn sub(acc: *mut f64, at: usize, n: usize, t: __m256d) {
 /// AVX2 and FMA, and the state arrays padded by 4 numbers past the last
 /// particle.
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn tile(runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
+pub(crate) unsafe fn tile<L: PairLaw>(
+    law: &L,
+    runs: &[Run],
+    items: &[u32],
+    st: &State,
+    base: usize,
+    out: Out,
+) {
     let avail = out.iter().map(|o| o.len()).min().unwrap_or(0);
     let acc = out.map(|o| o.as_mut_ptr());
     for &i in items {
@@ -184,10 +228,10 @@ pub(super) unsafe fn tile(runs: &[Run], items: &[u32], st: &State, base: usize, 
         // touches.
         unsafe {
             match b - a {
-                1 => near::<1>(run, st, acc, a),
-                2 => near::<2>(run, st, acc, a),
-                3 => near::<3>(run, st, acc, a),
-                _ => far(run, st, acc, a, b),
+                1 => near::<1, L>(law, run, st, acc, a),
+                2 => near::<2, L>(law, run, st, acc, a),
+                3 => near::<3, L>(law, run, st, acc, a),
+                _ => far(law, run, st, acc, a, b),
             }
         }
     }
@@ -224,7 +268,8 @@ const CHUNKS: usize = PIECE / W;
 /// As [`forces`].
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn piece<'s>(
+unsafe fn piece<'s, L: PairLaw>(
+    law: &L,
     run: &Run,
     st: &State,
     s: &'s mut [MaybeUninit<[__m256d; 3]>; CHUNKS],
@@ -234,7 +279,7 @@ unsafe fn piece<'s>(
     for (j, s) in s.iter_mut().enumerate().take(chunks) {
         let k = j * W;
         // SAFETY: padded state (caller).
-        s.write(unsafe { forces(run, st, k, lanes(run.len - k)) });
+        s.write(unsafe { law.forces(run, st, k, lanes(run.len - k)) });
     }
     // SAFETY: the first `chunks` entries were written just above.
     unsafe { std::slice::from_raw_parts(s.as_ptr().cast(), chunks) }
@@ -247,10 +292,16 @@ unsafe fn piece<'s>(
 /// As [`tile`]; `acc[c][a .. a + len + D]` valid and exclusive.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn near<const D: usize>(run: &Run, st: &State, acc: [*mut f64; 3], a: usize) {
+unsafe fn near<const D: usize, L: PairLaw>(
+    law: &L,
+    run: &Run,
+    st: &State,
+    acc: [*mut f64; 3],
+    a: usize,
+) {
     let mut buf = [MaybeUninit::uninit(); CHUNKS];
     // SAFETY: padded state (caller).
-    let chunks = unsafe { piece(run, st, &mut buf) };
+    let chunks = unsafe { piece(law, run, st, &mut buf) };
     let total = run.len + D;
     let mut prev = [_mm256_setzero_pd(); 3];
     // The piece's chunks, then zeros until its last b particle.
@@ -278,10 +329,10 @@ unsafe fn near<const D: usize>(run: &Run, st: &State, acc: [*mut f64; 3], a: usi
 /// and exclusive.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn far(run: &Run, st: &State, acc: [*mut f64; 3], a: usize, b: usize) {
+unsafe fn far<L: PairLaw>(law: &L, run: &Run, st: &State, acc: [*mut f64; 3], a: usize, b: usize) {
     let mut buf = [MaybeUninit::uninit(); CHUNKS];
     // SAFETY: padded state (caller).
-    let chunks = unsafe { piece(run, st, &mut buf) };
+    let chunks = unsafe { piece(law, run, st, &mut buf) };
     for (j, s) in chunks.iter().enumerate() {
         let k = j * W;
         let n = (run.len - k).min(W);

@@ -51,6 +51,12 @@
 //!   `1/√|l|²` exactly as the scalar law. Either way the order of summation
 //!   into a particle differs from the scalar loop's.
 
+//!
+//! **Other laws.** The kernel is generic over its law ([`Law`]; the AVX2
+//! chunks over [`super::avx2::PairLaw`]): a generated constraint of two
+//! mirrored particles (`f_b = −f_a` exactly) runs on it too, with its runs
+//! from [`SpringCache::from_runs`] (see `force::energy::pairs`).
+
 use super::DampedSpring;
 #[cfg(target_arch = "x86_64")]
 use super::{avx2, avx512};
@@ -63,13 +69,21 @@ use std::sync::{Mutex, PoisonError};
 /// A stretch of `len` springs with `a = a0 + k`, `b = b0 + k` and the same
 /// constants.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(super) struct Run {
-    pub(super) len: usize,
-    pub(super) a0: usize,
-    pub(super) b0: usize,
-    pub(super) rest: f64,
-    pub(super) ks: f64,
-    pub(super) kd: f64,
+pub(crate) struct Run {
+    pub(crate) len: usize,
+    pub(crate) a0: usize,
+    pub(crate) b0: usize,
+    pub(crate) rest: f64,
+    pub(crate) ks: f64,
+    pub(crate) kd: f64,
+    /// For a law other than the spring's ([`Law`]): the position in its
+    /// group of a force that holds the run's constants.
+    pub(crate) id: u32,
+    /// Whether [`SpringCache::order_for_locality`] swapped `a0` and `b0`
+    /// (to orient the piece `a0 < b0`): exact for the symmetric spring
+    /// law; another law evaluates its pair the other way round and
+    /// negates the result.
+    pub(crate) flip: bool,
 }
 
 impl Run {
@@ -144,6 +158,8 @@ impl SpringCache {
                 rest: first.rest,
                 ks: first.ks,
                 kd: first.kd,
+                id: 0,
+                flip: false,
             });
             k += len;
         }
@@ -151,6 +167,50 @@ impl SpringCache {
         if self.batched {
             self.order_for_locality();
         }
+    }
+
+    /// The cache of another law's group ([`Law`]) from its runs: batched
+    /// when they are long enough on average, as for springs; `None`
+    /// otherwise.
+    pub(crate) fn from_runs(runs: Vec<Run>, forces: usize) -> Option<Self> {
+        if forces == 0 || forces < MIN_MEAN_RUN * runs.len() {
+            return None;
+        }
+        let mut cache = SpringCache {
+            runs,
+            batched: true,
+            ..Default::default()
+        };
+        cache.order_for_locality();
+        Some(cache)
+    }
+
+    /// Add the forces of a batched group with the pair law `law` into `f`
+    /// (a cache from [`from_runs`](Self::from_runs)), as
+    /// [`apply`](Self::apply) does for springs: split over threads as
+    /// [`parallel::current`] allows, the same bits either way.
+    pub(crate) fn apply_law(&mut self, law: &impl Law, ctx: &ForceContext, f: &mut [Vec3]) {
+        debug_assert!(self.batched, "a law's cache is batched");
+        self.schedule(&[], ctx.x.len());
+        self.evaluate_runs(parallel::current(), (law, Isa::best()), ctx, f);
+    }
+
+    /// [`evaluate`] on the runs, schedule (built) and windows of this cache.
+    fn evaluate_runs(
+        &mut self,
+        par: Par,
+        law: (&impl Law, Isa),
+        ctx: &ForceContext,
+        f: &mut [Vec3],
+    ) {
+        let Self {
+            runs,
+            soa,
+            schedule,
+            ..
+        } = self;
+        let schedule = schedule.as_ref().expect("built before");
+        evaluate(par, law, runs, schedule, ctx, soa, f);
     }
 
     /// Cut runs into pieces of at most [`PIECE`] springs and sort the
@@ -170,6 +230,7 @@ impl SpringCache {
                     len,
                     a0: a0 + k,
                     b0: b0 + k,
+                    flip: run.flip != (run.b0 < run.a0),
                     ..*run
                 });
                 k += len;
@@ -251,7 +312,7 @@ impl SpringCache {
         );
         let mut buf = self.soa[k].lock().unwrap_or_else(PoisonError::into_inner);
         let part = Some(self.parts[k].clone());
-        let kernel = (Isa::best(), &self.runs[..], schedule);
+        let kernel = ((&SpringLaw, Isa::best()), &self.runs[..], schedule);
         sweep(kernel, ctx, part, &mut buf, f, Some(done));
     }
 
@@ -287,20 +348,13 @@ impl SpringCache {
             return;
         }
         self.schedule(springs, n);
-        let Self {
-            runs,
-            soa,
-            schedule,
-            ..
-        } = self;
-        let schedule = schedule.as_ref().expect("built above");
-        evaluate(par, isa, runs, schedule, ctx, soa, f);
+        self.evaluate_runs(par, (&SpringLaw, isa), ctx, f);
     }
 }
 
 /// The instruction sets the kernel is compiled for, chosen at run time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) enum Isa {
+pub(crate) enum Isa {
     /// Explicit 512-bit code ([`super::avx512`]): `rsqrt14` and Newton
     /// steps, fused multiply-adds, masked tails, scatter in registers.
     #[cfg(target_arch = "x86_64")]
@@ -316,7 +370,7 @@ pub(super) enum Isa {
 
 impl Isa {
     /// The best this CPU has.
-    pub(super) fn best() -> Isa {
+    pub(crate) fn best() -> Isa {
         Self::available()[0]
     }
 
@@ -364,9 +418,9 @@ fn soa_arrays(buf: &mut Vec<f64>, n: usize) -> [&mut [f64]; 9] {
 /// is the same bits for any number of parts. With wide pieces the passes
 /// run one after the other over the whole system (on one thread, also in
 /// one sweep).
-fn evaluate(
+fn evaluate<L: Law>(
     par: Par,
-    isa: Isa,
+    (law, isa): (&L, Isa),
     runs: &[Run],
     schedule: &SlabSchedule,
     ctx: &ForceContext,
@@ -378,14 +432,14 @@ fn evaluate(
     if let Some(parts) = schedule.parts(par.threads()) {
         windows.resize_with(parts.len(), Default::default);
         let job = |part: Range<usize>, buf: &mut Vec<f64>, f: &mut [Vec3]| {
-            sweep((isa, runs, schedule), ctx, Some(part), buf, f, None)
+            sweep(((law, isa), runs, schedule), ctx, Some(part), buf, f, None)
         };
         return sweep_parts(par, schedule, &parts, windows, f, &job);
     }
     windows.resize_with(1, Default::default);
     let buf = windows[0].get_mut().unwrap_or_else(PoisonError::into_inner);
     if !par.is_parallel() {
-        return sweep((isa, runs, schedule), ctx, None, buf, f, None);
+        return sweep(((law, isa), runs, schedule), ctx, None, buf, f, None);
     }
     let mut soa = soa_arrays(buf, n);
     {
@@ -405,7 +459,7 @@ fn evaluate(
     schedule.run(
         par,
         [&mut fx[..n], &mut fy[..n], &mut fz[..n]],
-        &|items, base, out| tile(isa, runs, items, &state, base, out),
+        &|items, base, out| law.tile(isa, runs, items, &state, base, out),
     );
     let (fx, fy, fz) = (&fx[..n], &fy[..n], &fz[..n]);
     parallel::for_chunks(par, [f], BLOCK, &|base, [f]| {
@@ -464,8 +518,8 @@ const WINDOW_SLABS: usize = 8;
 /// to memory on every evaluation. With wide pieces (which may touch any
 /// particle, so nothing leaves before the end) the window is the whole
 /// system.
-fn sweep(
-    (isa, runs, schedule): (Isa, &[Run], &SlabSchedule),
+fn sweep<L: Law>(
+    ((law, isa), runs, schedule): ((&L, Isa), &[Run], &SlabSchedule),
     ctx: &ForceContext,
     part: Option<Range<usize>>,
     buf: &mut Vec<f64>,
@@ -510,7 +564,7 @@ fn sweep(
                 origin: at,
             };
             let out = [&mut fx[..cap], &mut fy[..cap], &mut fz[..cap]];
-            tile(isa, runs, items, &state, at, out);
+            law.tile(isa, runs, items, &state, at, out);
         }
         Sweep::Leave(r) => {
             let at = origin.expect("entered before leaving");
@@ -591,15 +645,35 @@ fn transpose(v: &[Vec3], [x, y, z]: [&mut [f64]; 3]) {
 
 /// Positions and velocities as coordinate arrays (padded by [`LANES`]).
 /// Index `i` of an array holds particle `origin + i`.
-pub(super) struct State<'a> {
-    pub(super) x: [&'a [f64]; 3],
-    pub(super) v: [&'a [f64]; 3],
-    pub(super) origin: usize,
+pub(crate) struct State<'a> {
+    pub(crate) x: [&'a [f64]; 3],
+    pub(crate) v: [&'a [f64]; 3],
+    pub(crate) origin: usize,
 }
 
 /// A window of the force accumulators as coordinate arrays, starting at
 /// particle `base`.
-pub(super) type Out<'a> = [&'a mut [f64]; 3];
+pub(crate) type Out<'a> = [&'a mut [f64]; 3];
+
+/// What the batched kernel computes for the pieces of a slab: the
+/// hand-written spring law ([`SpringLaw`]), or another law of pairs whose
+/// force on `b` is exactly the negated force on `a` (a generated
+/// constraint with a mirrored slot, in the energy group).
+pub(crate) trait Law: Sync {
+    /// Add the forces of the pieces `items` (indices into `runs`) into
+    /// `out`, the accumulators from particle `base`, with the kernel
+    /// compiled for `isa` (which the CPU has).
+    fn tile(&self, isa: Isa, runs: &[Run], items: &[u32], st: &State, base: usize, out: Out);
+}
+
+/// The damped spring of eq. 1.
+struct SpringLaw;
+
+impl Law for SpringLaw {
+    fn tile(&self, isa: Isa, runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
+        tile(isa, runs, items, st, base, out);
+    }
+}
 
 /// The pieces `items` of one slab, with the kernel compiled for `isa`.
 fn tile(isa: Isa, runs: &[Run], items: &[u32], st: &State, base: usize, out: Out) {
@@ -611,7 +685,7 @@ fn tile(isa: Isa, runs: &[Run], items: &[u32], st: &State, base: usize, out: Out
         // SAFETY: Isa::Avx2 is only chosen with AVX2 and FMA present; the
         // state arrays are padded by LANES ≥ 4.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { avx2::tile(runs, items, st, base, out) },
+        Isa::Avx2 => unsafe { avx2::tile(&avx2::Spring, runs, items, st, base, out) },
         Isa::Portable => pieces(runs, items, st, base, out),
     }
 }

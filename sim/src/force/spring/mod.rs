@@ -24,12 +24,13 @@
 //! [`SimError::SingularForce`](crate::SimError::SingularForce).
 
 #[cfg(target_arch = "x86_64")]
-mod avx2;
+pub(crate) mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 mod batch;
 
 pub use batch::SpringCache;
+pub(crate) use batch::{Isa, Law, Out, Run, State};
 
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
 use crate::{error, SimError, Vec3};
