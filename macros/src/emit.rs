@@ -12,14 +12,22 @@
 //! a + (−b)   →  a − b      always (−b is computed only for its other uses)
 //! 1/√s, (1/√s)²  →  1/s, √s · (1/s)   when both are needed (the division
 //!                                     no longer waits for the square root)
+//! a·b + c        →  mul_add(a, b, c)  when a·b has no other use and fusing
+//!                                     does not lengthen the chain (also
+//!                                     a·b − c, c − a·b: Graph::fused_sums)
 //! ```
+//!
+//! `mul_add` is the runtime's `constraint::fma`: one fused instruction
+//! where the code is compiled for a target with FMA
+//! (`-C target-cpu=native`), a product and a sum otherwise, so a default
+//! build computes exactly what it did without the peephole.
 //!
 //! The code is plain `f64` arithmetic: no dual numbers, no interpretation.
 //! Generated locals have mixed-site hygiene, so they cannot collide with
 //! names of the user's code; constants of the user's code keep their own
 //! span, so a type error in one points at the user's line.
 
-use crate::ir::{Graph, Id, Input, Node};
+use crate::ir::{Fused, Graph, Id, Input, Node};
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote, quote_spanned};
 
@@ -31,6 +39,8 @@ pub struct Sources {
     pub params: Vec<Ident>,
     /// Whether velocities are available (`v` is an argument).
     pub velocities: bool,
+    /// The runtime's fused multiply-add helpers (`krate::constraint::fma`).
+    pub fma: TokenStream,
 }
 
 /// The emitted body of one function.
@@ -136,6 +146,24 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
             }
         }
     }
+    // Sums of a product of their own: one fused multiply-add (see
+    // `fma` in the runtime: fused where the target has the instruction).
+    let squares: Vec<bool> = {
+        let mut sq = vec![false; nodes.len()];
+        for (m, _) in recip_sq.iter().flatten() {
+            sq[m.index()] = true;
+        }
+        sq
+    };
+    let (fused, absorbed) = g.fused_sums(roots, &live, &uses, |m| match nodes[m.index()] {
+        Node::Mul(a, b) if !folded[a.index()] && !folded[b.index()] && !squares[m.index()] => {
+            Some((a, b))
+        }
+        _ => None,
+    });
+    for (f, a) in folded.iter_mut().zip(&absorbed) {
+        *f |= a;
+    }
     let operand = |names: &[Option<TokenStream>], id: Id| -> TokenStream {
         match consts[id.index()] {
             Some(c) => literal(c),
@@ -214,9 +242,19 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
             continue;
         }
         let o = |id: Id| operand(&names, id);
+        let fma = &src.fma;
         let expr = match *n {
             Node::Const(_) | Node::Input(_) | Node::Extern(_) => {
                 unreachable!("leaves handled above")
+            }
+            Node::Add(..) if fused[i].is_some() => {
+                let (f, a, b, c) = match fused[i].expect("checked") {
+                    Fused::MulAdd { a, b, c } => ("mul_add", a, b, c),
+                    Fused::MulSub { a, b, c } => ("mul_sub", a, b, c),
+                    Fused::NegMulAdd { a, b, c } => ("neg_mul_add", a, b, c),
+                };
+                let (f, a, b, c) = (Ident::new(f, Span::call_site()), o(a), o(b), o(c));
+                quote!(#fma::#f(#a, #b, #c))
             }
             Node::Add(a, b) => match (neg(a), neg(b)) {
                 (false, true) => {
@@ -313,6 +351,7 @@ mod tests {
             positions: vec!["a".into(), "b".into(), "c".into()],
             params: Vec::new(),
             velocities: false,
+            fma: quote!(fma),
         }
     }
 
@@ -355,5 +394,63 @@ mod tests {
             2,
             "{code:#?}"
         );
+    }
+    /// A product ready late plus an addend ready early: one fused
+    /// multiply-add (the sum need not wait for the product and then for
+    /// the addition).
+    #[test]
+    fn a_late_product_and_an_early_addend_are_one_fused_multiply_add() {
+        let mut g = Graph::new();
+        let [a, b, c] = [0, 1, 2].map(|particle| g.input(Input::Pos { particle, axis: 0 }));
+        let u = g.sqrt(a);
+        let m = g.mul(u, b);
+        let root = g.add(m, c);
+        let p = emit(&g, &[root], &sources());
+        let code: Vec<String> = p.lets.iter().map(|l| l.to_string()).collect();
+        assert_eq!(p.ops, 2, "{code:#?}");
+        assert!(
+            code.iter().any(|l| l.contains("fma :: mul_add")),
+            "{code:#?}"
+        );
+        // And as a subtraction of the product: c − √a·b.
+        let neg = g.neg(m);
+        let root = g.add(c, neg);
+        let code: Vec<String> = emit(&g, &[root], &sources())
+            .lets
+            .iter()
+            .map(|l| l.to_string())
+            .collect();
+        assert!(
+            code.iter().any(|l| l.contains("fma :: neg_mul_add")),
+            "{code:#?}"
+        );
+    }
+
+    /// No fusion where it would lengthen the chain (the addend is the late
+    /// one: a sum chained through fused multiply-adds waits longer per
+    /// link), nor where the product has another use.
+    #[test]
+    fn fusion_keeps_chains_short_and_products_needed_elsewhere() {
+        let mut g = Graph::new();
+        let [a, b, c, d] = [0, 1, 2, 0].map(|particle| g.input(Input::Pos { particle, axis: 1 }));
+        let late = g.sqrt(c);
+        let m = g.mul(a, b);
+        let root = g.add(m, late);
+        let code: Vec<String> = emit(&g, &[root], &sources())
+            .lets
+            .iter()
+            .map(|l| l.to_string())
+            .collect();
+        assert!(!code.iter().any(|l| l.contains("mul_add")), "{code:#?}");
+        let u = g.sqrt(a);
+        let shared = g.mul(u, b);
+        let sum = g.add(shared, d);
+        let other = g.mul(shared, c);
+        let code: Vec<String> = emit(&g, &[sum, other], &sources())
+            .lets
+            .iter()
+            .map(|l| l.to_string())
+            .collect();
+        assert!(!code.iter().any(|l| l.contains("mul_add")), "{code:#?}");
     }
 }

@@ -204,6 +204,7 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
         positions: sig.positions.iter().map(|p| p.to_string()).collect(),
         params: params.clone(),
         velocities,
+        fma: quote!(#krate::constraint::fma),
     };
     let upper: Vec<Vec<Id>> = d
         .hess

@@ -88,6 +88,17 @@ impl CmpOp {
     }
 }
 
+/// A sum written as one fused multiply-add (see [`Graph::fused_sums`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fused {
+    /// `a · b + c`
+    MulAdd { a: Id, b: Id, c: Id },
+    /// `a · b − c`
+    MulSub { a: Id, b: Id, c: Id },
+    /// `c − a · b`
+    NegMulAdd { a: Id, b: Id, c: Id },
+}
+
 /// One scalar operation. Subtraction is `a + (−b)` and division `a · (1/b)`,
 /// so that `a − b` and `b − a`, or `a/b` and `c/b`, share nodes; the emitter
 /// turns them back into `-` and `/` where that is cheaper.
@@ -293,6 +304,116 @@ impl Graph {
         (0..self.nodes.len())
             .map(|i| live[i] && matches!(self.nodes[i], Node::Neg(_)) && value_uses[i] == 0)
             .collect()
+    }
+
+    /// The sums an emitter writes as a fused multiply-add of a product of
+    /// their own, and the products they absorb (then not written
+    /// themselves).
+    ///
+    /// A live sum `x + y` (or `x − y`, `y − x`: the subtracted negations of
+    /// [`subtracted_negations`](Self::subtracted_negations)) absorbs its
+    /// operand `m = a · b` when `product(m)` gives `(a, b)` (a product the
+    /// emitter would write as `a · b`), `m` is not an output and this sum
+    /// is its only use (`uses`, outputs counted); through a negation, the
+    /// negation must have no other use either. The first operand is tried
+    /// first.
+    pub fn fused_sums(
+        &self,
+        roots: &[Id],
+        live: &[bool],
+        uses: &[usize],
+        product: impl Fn(Id) -> Option<(Id, Id)>,
+    ) -> (Vec<Option<Fused>>, Vec<bool>) {
+        let n = self.nodes.len();
+        let root = {
+            let mut r = vec![false; n];
+            roots.iter().for_each(|id| r[id.index()] = true);
+            r
+        };
+        let mut fused = vec![None; n];
+        let mut absorbed = vec![false; n];
+        // When each value is ready in a rough latency model (cycles: a sum
+        // or product 3, a fused multiply-add 4, a division 13, a square
+        // root 15, anything else 20). A sum absorbs its product only if the
+        // fused form is ready no later: `a·b + c` with `c` late is faster
+        // as a product computed early and a sum (a chain of fused
+        // multiply-adds through their addends waits 4 cycles per link
+        // instead of 3).
+        let mut ready = vec![0u32; n];
+        let single = |id: Id, absorbed: &[bool]| {
+            let i = id.index();
+            if uses[i] == 1 && !root[i] && !absorbed[i] {
+                product(id)
+            } else {
+                None
+            }
+        };
+        for i in 0..n {
+            let after =
+                |ids: &[Id], ready: &[u32]| ids.iter().map(|c| ready[c.index()]).max().unwrap_or(0);
+            let node = &self.nodes[i];
+            ready[i] = match node {
+                Node::Const(_) | Node::Input(_) | Node::Extern(_) => 0,
+                Node::Neg(a) => ready[a.index()],
+                Node::Add(..) | Node::Mul(..) => after(&node.children(), &ready) + 3,
+                Node::Recip(_) => after(&node.children(), &ready) + 13,
+                Node::Sqrt(_) => after(&node.children(), &ready) + 15,
+                _ => after(&node.children(), &ready) + 20,
+            };
+            let Node::Add(x, y) = self.nodes[i] else {
+                continue;
+            };
+            if !live[i] {
+                continue;
+            }
+            // Whether a·b + c fused is ready no later than unfused.
+            let worth = |a: Id, b: Id, c: Id, ready: &[u32]| {
+                let (p, c) = (ready[a.index()].max(ready[b.index()]), ready[c.index()]);
+                p.max(c) + 4 <= (p + 3).max(c) + 3
+            };
+            let lone_neg = |id: Id| uses[id.index()] == 1 && !root[id.index()];
+            let inner = |id: Id| match self.nodes[id.index()] {
+                Node::Neg(c) => c,
+                _ => id,
+            };
+            let good = |m: Id, c: Id, absorbed: &[bool]| {
+                single(m, absorbed).filter(|&(a, b)| worth(a, b, c, &ready))
+            };
+            let choice = match (self.is_neg(x), self.is_neg(y)) {
+                (false, false) => good(x, y, &absorbed)
+                    .map(|(a, b)| (x, Fused::MulAdd { a, b, c: y }))
+                    .or_else(|| {
+                        good(y, x, &absorbed).map(|(a, b)| (y, Fused::MulAdd { a, b, c: x }))
+                    }),
+                (false, true) | (true, false) => {
+                    // p − q with p = x or y, q under the negation.
+                    let (p, nq) = if self.is_neg(y) { (x, y) } else { (y, x) };
+                    let q = inner(nq);
+                    good(p, q, &absorbed)
+                        .map(|(a, b)| (p, Fused::MulSub { a, b, c: q }))
+                        .or_else(|| {
+                            if lone_neg(nq) {
+                                good(q, p, &absorbed)
+                                    .map(|(a, b)| (q, Fused::NegMulAdd { a, b, c: p }))
+                            } else {
+                                None
+                            }
+                        })
+                }
+                (true, true) => None,
+            };
+            if let Some((m, f)) = choice {
+                absorbed[m.index()] = true;
+                fused[i] = Some(f);
+                let (a, b, c) = match f {
+                    Fused::MulAdd { a, b, c }
+                    | Fused::MulSub { a, b, c }
+                    | Fused::NegMulAdd { a, b, c } => (a, b, c),
+                };
+                ready[i] = after(&[a, b, c], &ready) + 4;
+            }
+        }
+        (fused, absorbed)
     }
 
     /// The number of operations needed to compute `roots` as independent

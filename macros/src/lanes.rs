@@ -26,7 +26,7 @@
 //! not applied: with `r` at hand, `r · r` is cheaper than a division.
 
 use crate::emit::{literal, Sources};
-use crate::ir::{Graph, Id, Input, Node};
+use crate::ir::{Fused, Graph, Id, Input, Node};
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote, quote_spanned};
 
@@ -122,6 +122,14 @@ pub fn emit_lanes(g: &Graph, roots: &[Id], src: &Sources, krate: &syn::Path) -> 
         *f |= subtracted;
     }
     let neg = |id: Id| g.is_neg(id);
+    // Sums of a product of their own: one fused multiply-add of the lanes.
+    let (fused, absorbed) = g.fused_sums(roots, &live, &uses, |m| match nodes[m.index()] {
+        Node::Mul(a, b) if !folded[a.index()] && !folded[b.index()] => Some((a, b)),
+        _ => None,
+    });
+    for (f, a) in folded.iter_mut().zip(&absorbed) {
+        *f |= a;
+    }
     let l_ty = LaneProgram::number_type();
     let splat = |c: f64| {
         let c = literal(c);
@@ -222,6 +230,14 @@ pub fn emit_lanes(g: &Graph, roots: &[Id], src: &Sources, krate: &syn::Path) -> 
         let expr = match *n {
             Node::Const(_) | Node::Input(_) | Node::Extern(_) => {
                 unreachable!("leaves handled above")
+            }
+            Node::Add(..) if fused[i].is_some() => {
+                let (f, a, b, c) = match fused[i].expect("checked") {
+                    Fused::MulAdd { a, b, c } => ("mul_add", a, b, c),
+                    Fused::MulSub { a, b, c } => ("mul_sub", a, b, c),
+                    Fused::NegMulAdd { a, b, c } => ("neg_mul_add", a, b, c),
+                };
+                call(f, vec![o(a), o(b), o(c)])
             }
             Node::Add(a, b) => match (neg(a), neg(b)) {
                 (false, true) => {

@@ -110,6 +110,24 @@ pub trait Lanes:
     fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self;
     /// Lane by lane, `then` where `a op b` holds and `otherwise` elsewhere.
     fn select(op: Cmp, a: Self, b: Self, then: Self, otherwise: Self) -> Self;
+    /// `self · b + c`. The compiler writes a sum of a product of its own
+    /// this way. The AVX2 lanes fuse it (one rounding); the default, which
+    /// `f64` (the scalar program's arithmetic) and the AVX-512 lanes keep,
+    /// rounds twice.
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        self * b + c
+    }
+    /// `self · b − c`, as [`mul_add`](Lanes::mul_add).
+    #[inline(always)]
+    fn mul_sub(self, b: Self, c: Self) -> Self {
+        self * b - c
+    }
+    /// `c − self · b`, as [`mul_add`](Lanes::mul_add).
+    #[inline(always)]
+    fn neg_mul_add(self, b: Self, c: Self) -> Self {
+        c - self * b
+    }
 }
 
 impl Lanes for f64 {

@@ -35,6 +35,46 @@ mod standard;
 #[cfg(target_arch = "x86_64")]
 pub(crate) use lanes::F64x8;
 pub use lanes::{Cmp, LaneEval, Lanes};
+
+/// The fused multiply-adds of the generated scalar code: a sum of a product
+/// of its own (`a · b + c`, `a · b − c`, `c − a · b`) is one instruction,
+/// rounded once, where the code is compiled for a target with FMA (for
+/// example with `RUSTFLAGS="-C target-cpu=native"` on a current x86-64),
+/// and a product and a sum, rounded twice, elsewhere (a library call for a
+/// fused one would be far slower). The result may therefore differ by
+/// rounding between such builds, never within one.
+#[doc(hidden)]
+pub mod fma {
+    /// `a · b + c`.
+    #[inline(always)]
+    pub fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        if cfg!(target_feature = "fma") {
+            a.mul_add(b, c)
+        } else {
+            a * b + c
+        }
+    }
+
+    /// `a · b − c`.
+    #[inline(always)]
+    pub fn mul_sub(a: f64, b: f64, c: f64) -> f64 {
+        if cfg!(target_feature = "fma") {
+            a.mul_add(b, -c)
+        } else {
+            a * b - c
+        }
+    }
+
+    /// `c − a · b`.
+    #[inline(always)]
+    pub fn neg_mul_add(a: f64, b: f64, c: f64) -> f64 {
+        if cfg!(target_feature = "fma") {
+            (-a).mul_add(b, c)
+        } else {
+            c - a * b
+        }
+    }
+}
 pub use standard::*;
 
 use crate::Vec3;

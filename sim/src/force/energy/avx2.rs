@@ -6,8 +6,10 @@
 //! # The lanes
 //!
 //! [`F64x4`] is the [`Lanes`] type of four `f64` in a `__m256d`, with the
-//! arithmetic of the scalar program lane by lane: no fused multiply-adds,
-//! correctly rounded `√` and `/`. For a norm and a division by it the lane
+//! arithmetic of the scalar program lane by lane, correctly rounded `√`
+//! and `/`, except that the sums the compiler writes as fused
+//! multiply-adds ([`Lanes::mul_add`]: where that does not lengthen the
+//! dependence chain) are fused. For a norm and a division by it the lane
 //! program asks for `(√s, 1/√s)` ([`Lanes::sqrt_rsqrt`]), which here is
 //!
 //! ```text
@@ -128,11 +130,11 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 /// Forces per chunk: one 256-bit register of `f64`.
 pub(super) const W: usize = 4;
 
-/// Whether the CPU has AVX2, which [`F64x4`] and [`piece_add`] use
+/// Whether the CPU has AVX2 and FMA, which [`F64x4`] and [`piece_add`] use
 /// (cached by the standard library).
 #[inline]
 pub(crate) fn available() -> bool {
-    std::arch::is_x86_feature_detected!("avx2")
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// Four `f64` lanes (AVX2).
@@ -194,6 +196,21 @@ impl F64x4 {
 
 impl Lanes for F64x4 {
     const WIDTH: usize = W;
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        // SAFETY: as above (the kernels check FMA with AVX2: `available`).
+        F64x4(unsafe { _mm256_fmadd_pd(self.0, b.0, c.0) })
+    }
+    #[inline(always)]
+    fn mul_sub(self, b: Self, c: Self) -> Self {
+        // SAFETY: as above.
+        F64x4(unsafe { _mm256_fmsub_pd(self.0, b.0, c.0) })
+    }
+    #[inline(always)]
+    fn neg_mul_add(self, b: Self, c: Self) -> Self {
+        // SAFETY: as above.
+        F64x4(unsafe { _mm256_fnmadd_pd(self.0, b.0, c.0) })
+    }
     #[inline(always)]
     fn splat(x: f64) -> Self {
         // SAFETY: as above.
@@ -270,7 +287,7 @@ const RSQRT_MAX: f64 = 1.0715086071862673e301; // 2¹⁰⁰⁰
 /// # Safety
 /// AVX2, and `p` valid for reading `3 m` numbers.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn load4(p: *const f64, m: usize) -> [F64x4; 3] {
     let regs = if m >= W {
         // SAFETY: AVX2 and 12 readable numbers (caller).
@@ -307,7 +324,7 @@ fn gather(f: impl Fn(usize) -> f64) -> F64x4 {
 /// # Safety
 /// AVX2, and the piece's particles `p_i(0) + k`, `k < len`, within `x`
 /// and `v`, and within the window (not shared with another thread).
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usize>(
     piece: &Piece<C, N, D>,
     forces: &[EnergyForce<C, N, D>],
@@ -461,7 +478,7 @@ const TERMS: usize = 2 * PAD + 3 * (PIECE + W);
 /// # Safety
 /// AVX2, and `acc` valid for `3 (p0[last] + len − lo)` numbers.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn sweep<const N: usize>(
     cluster: &[usize],
     p0: &[usize; N],
@@ -560,19 +577,32 @@ mod tests {
         out
     }
 
+    /// A lane program's output on one lane of type `L` as a
+    /// [`ConstraintEval`].
+    fn lane_of<L: Lanes, const N: usize, const D: usize>(
+        e: &crate::constraint::LaneEval<L, N, D>,
+        get: impl Fn(L) -> f64,
+    ) -> ConstraintEval<N, D> {
+        let mut out = ConstraintEval::<N, D>::default();
+        for k in 0..D {
+            out.c[k] = get(e.c[k]);
+            out.cdot[k] = get(e.cdot[k]);
+            for i in 0..N {
+                out.jac[k][i] = Vec3::new(
+                    get(e.jac[k][i][0]),
+                    get(e.jac[k][i][1]),
+                    get(e.jac[k][i][2]),
+                );
+            }
+        }
+        out
+    }
+
     /// A lane program's output on `f64` as a [`ConstraintEval`].
     fn lane_f64<const N: usize, const D: usize>(
         e: &crate::constraint::LaneEval<f64, N, D>,
     ) -> ConstraintEval<N, D> {
-        let mut out = ConstraintEval::<N, D>::default();
-        for k in 0..D {
-            out.c[k] = e.c[k];
-            out.cdot[k] = e.cdot[k];
-            for i in 0..N {
-                out.jac[k][i] = Vec3::new(e.jac[k][i][0], e.jac[k][i][1], e.jac[k][i][2]);
-            }
-        }
-        out
+        lane_of(e, |x| x)
     }
 
     /// Every number of an evaluation as bits (NaN as one value).
@@ -582,6 +612,72 @@ mod tests {
         v.into_iter()
             .map(|x| if x.is_nan() { 0 } else { x.to_bits() })
             .collect()
+    }
+
+    /// One `f64` lane with the AVX2 lanes' arithmetic: correctly rounded
+    /// operations and fused multiply-adds (`f64::mul_add`), the reference
+    /// of the exact path (where `1/√s` is `1/√s`, not `√s · (1/s)`).
+    #[derive(Clone, Copy, Debug)]
+    struct Fused(f64);
+
+    macro_rules! fused_binary {
+        ($tr:ident, $m:ident) => {
+            impl $tr for Fused {
+                type Output = Fused;
+                fn $m(self, o: Fused) -> Fused {
+                    Fused($tr::$m(self.0, o.0))
+                }
+            }
+        };
+    }
+    fused_binary!(Add, add);
+    fused_binary!(Sub, sub);
+    fused_binary!(Mul, mul);
+    fused_binary!(Div, div);
+
+    impl Neg for Fused {
+        type Output = Fused;
+        fn neg(self) -> Fused {
+            Fused(-self.0)
+        }
+    }
+
+    impl Lanes for Fused {
+        const WIDTH: usize = 1;
+        fn splat(x: f64) -> Self {
+            Fused(x)
+        }
+        fn sqrt(self) -> Self {
+            Fused(self.0.sqrt())
+        }
+        fn rsqrt(self) -> Self {
+            Fused(1.0 / self.0.sqrt())
+        }
+        fn sqrt_rsqrt(self) -> (Self, Self) {
+            let q = self.0.sqrt();
+            (Fused(q), Fused(1.0 / q))
+        }
+        fn abs(self) -> Self {
+            Fused(self.0.abs())
+        }
+        fn map(self, f: impl Fn(f64) -> f64) -> Self {
+            Fused(f(self.0))
+        }
+        fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+            Fused(f(self.0, other.0))
+        }
+        fn select(op: Cmp, a: Self, b: Self, then: Self, otherwise: Self) -> Self {
+            Fused(f64::select(op, a.0, b.0, then.0, otherwise.0))
+        }
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            Fused(self.0.mul_add(b.0, c.0))
+        }
+        fn mul_sub(self, b: Self, c: Self) -> Self {
+            Fused(self.0.mul_add(b.0, -c.0))
+        }
+        fn neg_mul_add(self, b: Self, c: Self) -> Self {
+            Fused((-self.0).mul_add(b.0, c.0))
+        }
     }
 
     /// Double-double numbers (about 106 bits, `twofloat`) as lanes: the
@@ -826,9 +922,11 @@ mod tests {
     /// Singular and extreme lanes (coincident particles, lengths whose
     /// squares underflow or overflow, inf, NaN) beside regular ones: every
     /// lane as finite as the scalar `eval`; a chunk with a lane outside
-    /// `[2⁻¹⁰⁰⁰, 2¹⁰⁰⁰]` the same bits as the lane program on `f64` (the
-    /// exact operations), a chunk inside it (extreme but regular lengths,
-    /// both ends of the range) the same numbers to rounding.
+    /// `[2⁻¹⁰⁰⁰, 2¹⁰⁰⁰]` the same bits as the lane program on one fused
+    /// `f64` lane ([`Fused`]: the exact operations and the fused
+    /// multiply-adds), a chunk
+    /// inside it (extreme but regular lengths, both ends of the range) the
+    /// same numbers to rounding.
     #[test]
     fn singular_and_extreme_lanes_match_the_scalar_program() {
         assert_eq!((RSQRT_MIN, RSQRT_MAX), (2f64.powi(-1000), 2f64.powi(1000)));
@@ -868,17 +966,15 @@ mod tests {
                 let got = lane(&e, j);
                 assert_eq!(got.is_finite(), scalar.is_finite(), "offset {offset}");
                 let xb = b(j);
-                let one = Distance::eval_lanes(
-                    |_| c.r,
-                    &[[a.x, a.y, a.z], [xb.x, xb.y, xb.z]],
-                    &v.map(|v| [v.x, v.y, v.z]),
-                    0.0,
-                )
-                .expect("a lane program");
+                let f = |p: Vec3| [p.x, p.y, p.z].map(Fused);
+                let one =
+                    Distance::eval_lanes(|_| Fused(c.r), &[f(a), f(xb)], &v.map(f), Fused(0.0))
+                        .expect("a lane program");
+                let one = lane_of(&one, |l: Fused| l.0);
                 if exact {
-                    assert_eq!(bits(&got), bits(&lane_f64(&one)), "offset {offset}");
+                    assert_eq!(bits(&got), bits(&one), "offset {offset}");
                 } else {
-                    let err = error(&lane_f64(&one), &got);
+                    let err = error(&one, &got);
                     assert!(err <= 4.0 * f64::EPSILON, "offset {offset}: {err:e}");
                 }
             }

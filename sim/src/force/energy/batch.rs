@@ -368,7 +368,7 @@ unsafe fn tile_avx512<C: Constraint<N, D>, const N: usize, const D: usize>(
 /// force by force (vectorised by the compiler for AVX2) where the
 /// constraint has no lane program.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn tile_avx2<C: Constraint<N, D>, const N: usize, const D: usize>(
     forces: &[EnergyForce<C, N, D>],
     layout: &Layout<C, N, D>,
