@@ -14,7 +14,12 @@
 //! the VM's phase: five runs gave 1.76–1.84 when one thread took
 //! 0.46–0.50 ms per step and 1.34–1.36 when it took 0.33–0.35 ms; with the
 //! rayon pool entered for every step (before the team) the same
-//! alternation gave 1.48–1.76 and 1.17–1.2.
+//! alternation gave 1.48–1.76 and 1.17–1.2. With the parts cut to the
+//! threads' speeds (`Executor::shares`), five runs gave 1.52–1.56 while
+//! the one-thread step took 0.34–0.37 ms (2 threads 223–244 µs against
+//! 275–308 with even parts), and 1.73–1.85 while both cores ran at full
+//! speed. A last line prints the calling thread's share of the particles:
+//! far from 0.5, the cores ran at different speeds.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use phasespace::prelude::*;
@@ -69,6 +74,7 @@ fn parallel_cloth(c: &mut Criterion) {
         start.elapsed().as_secs_f64() / steps as f64
     };
     let (mut t1, mut t2, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    let mut share = Vec::new();
     for round in 0..21 {
         // Which goes first alternates, so that neither always follows the
         // other.
@@ -82,6 +88,7 @@ fn parallel_cloth(c: &mut Criterion) {
         t1.push(a);
         t2.push(b);
         ratios.push(a / b);
+        share.extend(two.thread_shares().first().copied());
     }
     let (m1, m2) = (median(t1), median(t2));
     println!(
@@ -92,6 +99,19 @@ fn parallel_cloth(c: &mut Criterion) {
         median(ratios),
         m1 / m2
     );
+    // The team cuts the particles to its threads' speeds: a share far from
+    // 0.5 means the two cores ran at different speeds, which bounds the
+    // speed-up below 2 whatever the schedule (1 + the slower one's speed
+    // relative to the faster one).
+    if !share.is_empty() {
+        println!(
+            "parallel/cloth-{N}: the calling thread's share of the particles, median {:.3} \
+             (range {:.3}-{:.3})",
+            median(share.clone()),
+            share.iter().copied().fold(f64::INFINITY, f64::min),
+            share.iter().copied().fold(0.0, f64::max)
+        );
+    }
 }
 
 criterion_group!(benches, parallel_cloth);

@@ -429,6 +429,11 @@ impl Executor {
         self.balance.shares(width)
     }
 
+    /// The shares the last [`shares`](Self::shares) handed out.
+    pub fn last_shares(&self) -> &[f64] {
+        &self.balance.shares
+    }
+
     /// Run `job(k)` once for every part `k` of `0..parts`, at once on up
     /// to [`width`](Self::width) threads, and return when all have
     /// returned; `job` returns the work it did (in the units of `len`).

@@ -324,6 +324,17 @@ impl ParticleSystem {
         self.threads
     }
 
+    /// The shares of the particles the threads got in the last fused step
+    /// (semi-implicit Euler on gravity, drag and a grid of springs), the
+    /// calling thread's first; empty before one. They follow the speeds
+    /// the threads showed on earlier steps ([`Executor::shares`]), so
+    /// shares far from even mean cores running at different speeds (on a
+    /// virtual machine, a busy neighbour on one physical core): a reason
+    /// for a speed-up below the thread count that no schedule can remove.
+    pub fn thread_shares(&self) -> &[f64] {
+        self.executor.last_shares()
+    }
+
     /// Run `job(self, par)` under the system's thread setting (one entry
     /// into the thread pool for the whole job, for example a whole
     /// integrator step), with [`parallel::current`] returning `par` inside.

@@ -407,6 +407,21 @@ mod tests {
             results.iter().all(|r| *r == results[0]),
             "paths or threads differ"
         );
+        // The fused step on two threads cut the particles into two shares
+        // (whatever the threads' speeds, each keeps its floor).
+        let mut sys = scene.system();
+        sys.set_threads(Threads::Count(2)).unwrap();
+        assert!(sys.thread_shares().is_empty(), "no step yet");
+        let mut integrator = SymplecticEuler::new();
+        for _ in 0..20 {
+            integrator.step(&mut sys, DT).unwrap();
+        }
+        let shares = sys.thread_shares();
+        assert_eq!(shares.len(), 2, "{shares:?}");
+        assert!(
+            shares.iter().all(|s| (0.125..=1.0).contains(s)),
+            "{shares:?}"
+        );
     }
 
     #[test]
