@@ -19,6 +19,13 @@
 //!   `spring_force_scattered` is the other extreme: random pairs with
 //!   random rest lengths, where neither can batch and both run their
 //!   force-by-force loops.
+//! * **Same kernel, where it applies.** On a CPU with AVX2 and without
+//!   AVX-512 the generated distance group runs on the hand-written
+//!   spring's batched kernel with its own lane program as the law
+//!   (`sim/src/force/energy/pairs.rs`), so `spring_force` then compares
+//!   the two laws alone: 1.16–1.20 on the Zen 3 VM (1.19–1.25 on the
+//!   energy kernel; the constraint form `C`, `J`, `Ċ`, then `s J`, written
+//!   by hand with fused multiply-adds in the same place, 1.11–1.14).
 //!
 //! `SPRING_RATIO=ROUNDS cargo bench --bench spring_force` measures the
 //! ratio generated / hand-written in one run instead: `ROUNDS` rounds of
