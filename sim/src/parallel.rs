@@ -196,10 +196,12 @@ struct Balance {
     /// The shares handed out by the last [`Executor::shares`].
     shares: Vec<f64>,
     /// Per part of the current broadcast.
+    #[cfg(feature = "parallel")]
     records: Vec<Record>,
 }
 
 /// Who ran a part and how long it took.
+#[cfg(feature = "parallel")]
 #[derive(Default)]
 struct Record {
     claimed: std::sync::atomic::AtomicBool,
@@ -210,6 +212,7 @@ struct Record {
 
 impl Balance {
     /// Weight of a new measurement.
+    #[cfg(feature = "parallel")]
     const ALPHA: f64 = 0.1;
     /// Smallest share, as a fraction of an even share.
     const MIN_SHARE: f64 = 0.25;
@@ -233,6 +236,7 @@ impl Balance {
 
     /// Learn from the records of a broadcast of `parts` parts on a team of
     /// `size`: only when each part was run by its own participant.
+    #[cfg(feature = "parallel")]
     fn learn(&mut self, parts: usize, size: usize) {
         use std::sync::atomic::Ordering::Relaxed;
         let records = &self.records[..parts];
@@ -268,6 +272,7 @@ impl Clone for Balance {
         Balance {
             speed: self.speed.clone(),
             shares: self.shares.clone(),
+            #[cfg(feature = "parallel")]
             records: Vec::new(),
         }
     }
@@ -1239,6 +1244,7 @@ mod tests {
         assert_eq!(SlabSchedule::new(len, &self::spans(len), 8).parts(2), None);
     }
 
+    #[cfg(feature = "parallel")]
     #[test]
     fn the_balance_gives_a_slower_participant_a_smaller_share() {
         use std::sync::atomic::Ordering::Relaxed;

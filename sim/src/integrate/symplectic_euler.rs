@@ -407,8 +407,8 @@ mod tests {
             results.iter().all(|r| *r == results[0]),
             "paths or threads differ"
         );
-        // The fused step on two threads cut the particles into two shares
-        // (whatever the threads' speeds, each keeps its floor).
+        // The fused step on two threads cut the particles into a share per
+        // thread (whatever the threads' speeds, each keeps its floor).
         let mut sys = scene.system();
         sys.set_threads(Threads::Count(2)).unwrap();
         assert!(sys.thread_shares().is_empty(), "no step yet");
@@ -417,7 +417,9 @@ mod tests {
             integrator.step(&mut sys, DT).unwrap();
         }
         let shares = sys.thread_shares();
-        assert_eq!(shares.len(), 2, "{shares:?}");
+        // (Without the `parallel` feature everything runs on one thread.)
+        let threads = if cfg!(feature = "parallel") { 2 } else { 1 };
+        assert_eq!(shares.len(), threads, "{shares:?}");
         assert!(
             shares.iter().all(|s| (0.125..=1.0).contains(s)),
             "{shares:?}"

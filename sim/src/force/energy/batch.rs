@@ -492,14 +492,14 @@ fn scatter<const N: usize>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::constraint::{Distance, TriangleArea};
     use crate::force::Force;
     use crate::parallel::{self, Par};
 
     /// xorshift64: a small deterministic generator in [−½, ½).
-    fn rng(mut seed: u64) -> impl FnMut() -> f64 {
+    pub(in crate::force::energy) fn rng(mut seed: u64) -> impl FnMut() -> f64 {
         move || {
             seed ^= seed << 13;
             seed ^= seed >> 7;

@@ -73,23 +73,22 @@ pub(super) fn cache<C: Constraint<N, D>, const N: usize, const D: usize>(
 fn runs<C: Constraint<N, D>, const N: usize, const D: usize>(
     forces: &[EnergyForce<C, N, D>],
 ) -> Vec<Run> {
-    let constants = |f: &EnergyForce<C, N, D>| {
-        let params = (0..C::PARAMETERS.len()).map(|p| f.constraint.parameter(p).to_bits());
-        [f.ks.to_bits(), f.kd.to_bits()]
-            .into_iter()
-            .chain(params)
-            .collect::<Vec<u64>>()
+    let same = |f: &EnergyForce<C, N, D>, g: &EnergyForce<C, N, D>| {
+        let bits = |x: f64| x.to_bits();
+        bits(f.ks) == bits(g.ks)
+            && bits(f.kd) == bits(g.kd)
+            && (0..C::PARAMETERS.len())
+                .all(|p| bits(f.constraint.parameter(p)) == bits(g.constraint.parameter(p)))
     };
     let mut runs = Vec::new();
     let mut k = 0;
     while k < forces.len() {
         let first = &forces[k];
         let (a0, b0) = (first.particles[0], first.particles[1]);
-        let head = constants(first);
         let mut len = 1;
         while let Some(f) = forces.get(k + len) {
             let next = f.particles[0] == a0 + len && f.particles[1] == b0 + len;
-            if !next || constants(f) != head {
+            if !next || !same(first, f) {
                 break;
             }
             len += 1;
@@ -237,64 +236,34 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> PairLaw for Pairs<'_, 
 
 #[cfg(test)]
 mod tests {
+    use super::super::batch::tests::rng;
     use super::super::EnergyCache;
     use super::*;
     use crate::constraint::Distance;
     use crate::force::Force;
     use crate::parallel::{self, Par};
 
-    /// xorshift64 in [−0.5, 0.5).
-    fn rng(mut seed: u64) -> impl FnMut() -> f64 {
-        move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        }
-    }
-
-    /// Distance springs along the rows and columns of a jittered `n × n`
-    /// grid at every offset the spring kernel treats apart (near `d < 4`,
-    /// far, the rows' `n ± 1`, `2n`), runs listed `b < a` (which the kernel
-    /// turns round), runs of per-force constants (not batched as runs), and
-    /// a few strays.
+    /// The spring kernel's test grid (runs at every offset it treats apart,
+    /// near, far and turned round, and strays) as distance forces, plus
+    /// runs of per-force constants (not batched as runs).
     fn grid(n: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<EnergyForce<Distance, 2, 1>>) {
-        let mut rnd = rng(0x9E37_79B9_7F4A_7C15);
-        let mut x = Vec::new();
-        let mut v = Vec::new();
-        for i in 0..n {
-            for j in 0..n {
-                x.push(Vec3::new(
-                    j as f64 + 0.3 * rnd(),
-                    i as f64 + 0.3 * rnd(),
-                    0.3 * rnd(),
-                ));
-                v.push(Vec3::new(rnd(), rnd(), rnd()));
-            }
-        }
-        let spring = |a: usize, b: usize, r: f64, ks: f64| {
+        let (x, v, springs) = crate::force::spring::test_grid(n, true);
+        let spring = |a: usize, b: usize, r: f64, ks: f64, kd: f64| {
             Distance {
                 particles: [a, b],
                 r,
             }
-            .spring(ks, 0.02 * ks)
+            .spring(ks, kd)
         };
-        let mut forces = Vec::new();
-        for d in [1, 2, 3, n - 1, n, n + 1, 2 * n] {
-            for a in 0..n * n - d {
-                forces.push(spring(a, a + d, 0.9 * (d as f64).sqrt(), 30.0));
-            }
-        }
-        for d in [1, 5, n] {
-            for a in 0..n * n - d {
-                forces.push(spring(a + d, a, 0.8, 20.0));
-            }
-        }
+        let mut forces: Vec<_> = springs
+            .iter()
+            .map(|s| spring(s.particles[0], s.particles[1], s.rest, s.ks, s.kd))
+            .collect();
+        let mut rnd = rng(7);
         for a in 0..200 {
-            forces.push(spring(a, a + 1, 0.5 + rnd().abs(), 10.0 + rnd()));
+            let ks = 10.0 + rnd();
+            forces.push(spring(a, a + 1, 0.5 + rnd().abs(), ks, 0.02 * ks));
         }
-        forces.push(spring(7, 3, 1.0, 5.0));
-        forces.push(spring(0, n * n - 1, 2.0, 1.0));
         (x, v, forces)
     }
 

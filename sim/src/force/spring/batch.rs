@@ -783,7 +783,7 @@ fn chunk(run: &Run, k: usize, st: &State) -> [[f64; LANES]; 3] {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::force::Force;
 
@@ -792,7 +792,7 @@ mod tests {
     /// where a chunk's `a` and `b` ranges overlap, and runs with b < a),
     /// plus (if `stray`) a few stray springs: one spans the whole grid, so
     /// it is run last and the one-thread sweep keeps every particle.
-    fn grid(n: usize, stray: bool) -> (Vec<Vec3>, Vec<Vec3>, Vec<DampedSpring>) {
+    pub(crate) fn grid(n: usize, stray: bool) -> (Vec<Vec3>, Vec<Vec3>, Vec<DampedSpring>) {
         let mut seed = 0x9E37_79B9_7F4A_7C15u64;
         let mut rnd = move || {
             seed ^= seed << 13;

@@ -29,6 +29,9 @@ pub(crate) mod avx2;
 mod avx512;
 mod batch;
 
+/// The spring kernel's test grid, for the laws that share the kernel.
+#[cfg(test)]
+pub(crate) use batch::tests::grid as test_grid;
 pub use batch::SpringCache;
 pub(crate) use batch::{Isa, Law, Out, Run, State};
 
