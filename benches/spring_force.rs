@@ -23,9 +23,9 @@
 //!   AVX-512 the generated distance group runs on the hand-written
 //!   spring's batched kernel with its own lane program as the law
 //!   (`sim/src/force/energy/pairs.rs`), so `spring_force` then compares
-//!   the two laws alone: 1.16–1.20 on the Zen 3 VM (1.19–1.25 on the
-//!   energy kernel; the constraint form `C`, `J`, `Ċ`, then `s J`, written
-//!   by hand with fused multiply-adds in the same place, 1.11–1.14).
+//!   the two laws alone. With the compiler's force program
+//!   (`Constraint::force_lanes`) as the law: 1.01–1.04 on the Zen 3 VM
+//!   (1.16–1.21 with the lane program's `C`, `J`, `Ċ`, then `s J`).
 //!
 //! `SPRING_RATIO=ROUNDS cargo bench --bench spring_force` measures the
 //! ratio generated / hand-written in one run instead: `ROUNDS` rounds of

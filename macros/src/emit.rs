@@ -155,7 +155,7 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
         }
         sq
     };
-    let (fused, absorbed) = g.fused_sums(roots, &live, &uses, |m| match nodes[m.index()] {
+    let (fused, absorbed) = g.fused_sums(roots, &live, &uses, false, |m| match nodes[m.index()] {
         Node::Mul(a, b) if !folded[a.index()] && !folded[b.index()] && !squares[m.index()] => {
             Some((a, b))
         }

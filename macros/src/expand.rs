@@ -26,8 +26,9 @@ use crate::ctxt::Ctxt;
 use crate::derive::{derive, Derived};
 use crate::dump;
 use crate::emit::{emit, Program, Sources};
+use crate::force;
 use crate::ir::{Graph, Id, Node};
-use crate::lanes::{emit_lanes, LaneProgram};
+use crate::lanes::{emit_lanes, LaneProgram, Schedule};
 use crate::parse;
 use crate::reassoc;
 use crate::signature::{self, Output, Signature};
@@ -59,7 +60,10 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
         (Ok(()), Some(c)) => {
             let derived = derive(&mut g, &c, sig.positions.len(), sig.time.is_some());
             let derived = reassoc::second_order(&mut g, derived);
-            let generated = generate(&args, &shape, &sig, &g, &derived);
+            let mirrors = mirror_slots(&g, &derived, shape.n);
+            let n_params = sig.params.len();
+            let force = force::terms(&mut g, &derived, shape.n, n_params, &mirrors);
+            let generated = generate(&args, &shape, &sig, &g, &derived, (&mirrors, &force));
             quote!(#original #generated)
         }
         (result, _) => {
@@ -185,7 +189,41 @@ fn upper_camel(s: &str) -> String {
         .collect()
 }
 
-fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived) -> TokenStream {
+/// Slots whose Jacobian is exactly the negation of an earlier slot's:
+/// `mirrors[i] = Some(j)` when `J_i = −J_j` node for node in every component
+/// (zero entries never count: `−0` has other bits than `0`).
+fn mirror_slots(g: &Graph, d: &Derived, n: usize) -> Vec<Option<usize>> {
+    let negates = |x: Id, y: Id| match (g.node(x), g.node(y)) {
+        (Node::Neg(a), _) if *a == y => true,
+        (_, Node::Neg(b)) if *b == x => true,
+        (Node::Const(a), Node::Const(b)) => {
+            let (a, b) = (f64::from_bits(*a), f64::from_bits(*b));
+            a != 0.0 && a == -b
+        }
+        _ => false,
+    };
+    (0..n)
+        .map(|i| {
+            (0..i).find(|&j| {
+                d.jac
+                    .iter()
+                    .all(|row| (0..3).all(|a| negates(row[3 * i + a], row[3 * j + a])))
+            })
+        })
+        .collect()
+}
+
+/// The generated items; `force` is the slots' mirrors and the force
+/// program's terms (`force::terms`).
+fn generate(
+    args: &Args,
+    shape: &Shape,
+    sig: &Signature,
+    g: &Graph,
+    d: &Derived,
+    force: (&[Option<usize>], &[Id]),
+) -> TokenStream {
+    let (mirror_of, force_terms) = force;
     let krate = &args.krate;
     let definition = shape.definition(krate);
     let Shape {
@@ -236,7 +274,7 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
     let p_eval = emit(g, &eval_roots, &src(true));
     let p_hess = emit(g, &hess_roots, &src(false));
     let p_second = emit(g, &second_roots, &src(true));
-    let p_lanes = emit_lanes(g, &eval_roots, &src(true), krate);
+    let p_lanes = emit_lanes(g, &eval_roots, &src(true), krate, Schedule::Latency);
 
     let c_of = |p: &Program| {
         let c = d.c.iter().map(|&id| p.value(id));
@@ -328,27 +366,35 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
         dcdot_of(&p_second),
     );
 
-    // Slots whose Jacobian is exactly the negation of an earlier slot's.
-    let negates = |x: Id, y: Id| match (g.node(x), g.node(y)) {
-        (Node::Neg(a), _) if *a == y => true,
-        (_, Node::Neg(b)) if *b == x => true,
-        (Node::Const(a), Node::Const(b)) => {
-            let (a, b) = (f64::from_bits(*a), f64::from_bits(*b));
-            a != 0.0 && a == -b
-        }
-        _ => false,
-    };
-    let mirrors = (0..*n).map(|i| {
-        let mirror = (0..i).find(|&j| {
-            d.jac
-                .iter()
-                .all(|row| (0..3).all(|a| negates(row[3 * i + a], row[3 * j + a])))
-        });
-        match mirror {
-            Some(j) => quote!(::core::option::Option::Some(#j)),
-            None => quote!(::core::option::Option::None),
-        }
+    let mirrors = mirror_of.iter().map(|m| match m {
+        Some(j) => quote!(::core::option::Option::Some(#j)),
+        None => quote!(::core::option::Option::None),
     });
+
+    // The force program on lanes: ks and kd are the parameters after the
+    // function's own.
+    let force_src = {
+        let mut src = src(true);
+        src.params.push(Ident::new("__ks", Span::mixed_site()));
+        src.params.push(Ident::new("__kd", Span::mixed_site()));
+        src
+    };
+    let p_force = emit_lanes(g, force_terms, &force_src, krate, Schedule::Throughput);
+    let force_lets = &p_force.lets;
+    let force_out = force_terms.chunks(3).map(|c| {
+        let (a, b, e) = (
+            p_force.value(c[0]),
+            p_force.value(c[1]),
+            p_force.value(c[2]),
+        );
+        quote!([#a, #b, #e])
+    });
+    let (ks_arg, kd_arg, own) = (
+        Ident::new("ks", Span::mixed_site()),
+        Ident::new("kd", Span::mixed_site()),
+        Ident::new("own", Span::mixed_site()),
+    );
+    let n_own = params.len();
 
     let name_str = fn_name.to_string();
     let param_strs = params.iter().map(|p| p.to_string());
@@ -377,6 +423,11 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
                     "eval_lanes (C, J, Ċ on L lanes)",
                     &eval_roots,
                     (p_lanes.ops, p_lanes.lets.clone()),
+                ),
+                (
+                    "force_lanes (T = (-ks C - kd Ċ) J on L lanes)",
+                    &force_terms.to_vec(),
+                    (p_force.ops, p_force.lets.clone()),
                 ),
             ],
         );
@@ -441,7 +492,7 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
             }
         }
 
-        #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens, non_snake_case)]
+        #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens, non_snake_case, unused_comparisons)]
         impl #krate::Constraint<#n, #dim> for #name {
             const NAME: &'static str = #name_str;
             const PARAMETERS: &'static [&'static str] = &[#(#param_strs),*];
@@ -514,6 +565,28 @@ fn generate(args: &Args, shape: &Shape, sig: &Signature, g: &Graph, d: &Derived)
                     jac: [#(#lane_jac),*],
                     cdot: [#(#lane_cdot),*],
                 })
+            }
+
+            #[inline(always)]
+            fn force_lanes<#l_ty: #krate::constraint::Lanes>(
+                #own: impl Fn(usize) -> #l_ty,
+                #ks_arg: #l_ty,
+                #kd_arg: #l_ty,
+                #x: &[[#l_ty; 3]; #n],
+                #v: &[[#l_ty; 3]; #n],
+                #t: #l_ty,
+            ) -> ::core::option::Option<[[#l_ty; 3]; #n]> {
+                let #param = |k: usize| -> #l_ty {
+                    if k < #n_own {
+                        #own(k)
+                    } else if k == #n_own {
+                        #ks_arg
+                    } else {
+                        #kd_arg
+                    }
+                };
+                #(#force_lets)*
+                ::core::option::Option::Some([#(#force_out),*])
             }
         }
     };

@@ -316,12 +316,15 @@ impl Graph {
     /// emitter would write as `a · b`), `m` is not an output and this sum
     /// is its only use (`uses`, outputs counted); through a negation, the
     /// negation must have no other use either. The first operand is tried
-    /// first.
+    /// first. With `every`, each such sum is fused whatever the latency
+    /// model says (for code whose evaluations overlap, where the number of
+    /// operations counts and not the length of one chain).
     pub fn fused_sums(
         &self,
         roots: &[Id],
         live: &[bool],
         uses: &[usize],
+        every: bool,
         product: impl Fn(Id) -> Option<(Id, Id)>,
     ) -> (Vec<Option<Fused>>, Vec<bool>) {
         let n = self.nodes.len();
@@ -369,7 +372,7 @@ impl Graph {
             // Whether a·b + c fused is ready no later than unfused.
             let worth = |a: Id, b: Id, c: Id, ready: &[u32]| {
                 let (p, c) = (ready[a.index()].max(ready[b.index()]), ready[c.index()]);
-                p.max(c) + 4 <= (p + 3).max(c) + 3
+                every || p.max(c) + 4 <= (p + 3).max(c) + 3
             };
             let lone_neg = |id: Id| uses[id.index()] == 1 && !root[id.index()];
             let inner = |id: Id| match self.nodes[id.index()] {

@@ -65,11 +65,33 @@ fn local(prefix: &str, i: usize) -> Ident {
     Ident::new(&format!("{prefix}{i}"), Span::mixed_site())
 }
 
+/// What the emitted lane code is arranged for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Schedule {
+    /// One evaluation's dependence chain, for long programs of which few
+    /// evaluations are in flight at once: a sum absorbs its product only
+    /// where the fused form is ready no later, and `a · (1/b)` is `a / b`.
+    Latency,
+    /// The number of operations, for short programs run over many
+    /// independent states that the processor overlaps (the force program
+    /// of a pair in the spring kernel): every sum with a product of its own
+    /// is fused, and a reciprocal stays a division of its own that starts
+    /// as soon as its operand is ready (`(1/q) · a + c` is one fused
+    /// multiply-add after it, where `a / q + c` would wait for `a`).
+    Throughput,
+}
+
 /// Emit the lane-parallel computation of `roots`, naming the runtime
 /// through `krate`. The program's number type is called `L` (see
 /// [`LaneProgram::number_type`]), the parameter accessor `param`, the
-/// inputs `x`, `v`, `t`.
-pub fn emit_lanes(g: &Graph, roots: &[Id], src: &Sources, krate: &syn::Path) -> LaneProgram {
+/// inputs `x`, `v`, `t`, arranged for `schedule`.
+pub fn emit_lanes(
+    g: &Graph,
+    roots: &[Id],
+    src: &Sources,
+    krate: &syn::Path,
+    schedule: Schedule,
+) -> LaneProgram {
     let lanes = quote!(#krate::constraint::Lanes);
     let cmp = quote!(#krate::constraint::Cmp);
     let nodes = g.nodes();
@@ -108,8 +130,8 @@ pub fn emit_lanes(g: &Graph, roots: &[Id], src: &Sources, krate: &syn::Path) -> 
             continue;
         }
         let single = |id: Id| uses[id.index()] == 1;
-        if let Node::Mul(a, b) = *n {
-            for x in [a, b] {
+        if let (Node::Mul(a, b), Schedule::Latency) = (n, schedule) {
+            for x in [*a, *b] {
                 if single(x) && matches!(nodes[x.index()], Node::Recip(_)) && !is_rsqrt(x) {
                     folded[x.index()] = true;
                 }
@@ -123,10 +145,16 @@ pub fn emit_lanes(g: &Graph, roots: &[Id], src: &Sources, krate: &syn::Path) -> 
     }
     let neg = |id: Id| g.is_neg(id);
     // Sums of a product of their own: one fused multiply-add of the lanes.
-    let (fused, absorbed) = g.fused_sums(roots, &live, &uses, |m| match nodes[m.index()] {
-        Node::Mul(a, b) if !folded[a.index()] && !folded[b.index()] => Some((a, b)),
-        _ => None,
-    });
+    let (fused, absorbed) = g.fused_sums(
+        roots,
+        &live,
+        &uses,
+        schedule == Schedule::Throughput,
+        |m| match nodes[m.index()] {
+            Node::Mul(a, b) if !folded[a.index()] && !folded[b.index()] => Some((a, b)),
+            _ => None,
+        },
+    );
     for (f, a) in folded.iter_mut().zip(&absorbed) {
         *f |= a;
     }

@@ -13,6 +13,7 @@
 //! simplify.rs   constant folding and algebraic identities, at construction
 //! diff.rs       derivative rules; reverse mode for J, forward over reverse for H
 //! derive.rs     C, J, Ċ, H, ∂Ċ/∂x as nodes of one graph
+//! force.rs      the damped force's terms s J as nodes too: J's common factor out, the scale expanded over its roots
 //! reassoc.rs    the second derivatives' products re-formed, earliest-ready factors first
 //! emit.rs       topologically ordered `let`s of the live nodes, each computed once
 //! lanes.rs      the same program over a lane type (eval on 8 forces per AVX-512 register, 4 per AVX2)
@@ -79,6 +80,7 @@ mod diff;
 mod dump;
 mod emit;
 mod expand;
+mod force;
 mod ir;
 mod lanes;
 mod parse;

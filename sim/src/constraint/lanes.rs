@@ -447,6 +447,61 @@ mod tests {
         }
     }
 
+    /// The force program ([`Constraint::force_lanes`] on `f64` lanes)
+    /// against eq. 2 from `eval`, `T_i = Σ_k (−ks C_k − kd Ċ_k) J_ki`, for
+    /// stiffness `ks` and damping `ks/20`.
+    ///
+    /// The force program regroups the same products (the Jacobian's common
+    /// factor multiplied into the scale, the scale expanded over its roots:
+    /// for a distance `−ks + (ks r |l| − kd l·l̇)/|l|²` in place of
+    /// `(−ks (|l| − r) − kd l·l̇/|l|)/|l|`), so the two differ by a few
+    /// roundings of the expanded monomials, whose sizes are bounded by
+    /// `ks (|C| + Σ|p|) + kd |Ċ|` (the value's parts: `|l| ≤ |C| + r`)
+    /// times the Jacobian row: the tolerance is 8 ε of that (2 ε was seen).
+    fn force_close<C: Constraint<N, D>, const N: usize, const D: usize>(
+        c: &C,
+        e: &ConstraintEval<N, D>,
+        (x, v, t): (&[Vec3; N], &[Vec3; N], f64),
+        ks: f64,
+    ) {
+        let kd = ks / 20.0;
+        let arr = |s: &[Vec3; N]| -> [[f64; 3]; N] { s.map(|p| [p.x, p.y, p.z]) };
+        let got = C::force_lanes(|p| c.parameter(p), ks, kd, &arr(x), &arr(v), t)
+            .expect("generated constraints have a force program");
+        let params: f64 = c.parameters().iter().map(|p| p.abs()).sum();
+        for i in 0..N {
+            let mut want = Vec3::zeros();
+            let mut size = 0.0;
+            for k in 0..D {
+                let s = -ks * e.c[k] - kd * e.cdot[k];
+                want += e.jac[k][i] * s;
+                let parts = ks * (e.c[k].abs() + params) + kd * e.cdot[k].abs();
+                size += parts * e.jac[k][i].amax();
+            }
+            for a in 0..3 {
+                let err = (got[i][a] - want[a]).abs();
+                assert!(
+                    err <= 8.0 * f64::EPSILON * size,
+                    "{}: T[{i}][{a}] = {} against {} (size {size:e})",
+                    C::NAME,
+                    got[i][a],
+                    want[a]
+                );
+            }
+        }
+        for (i, m) in C::MIRRORS.iter().enumerate() {
+            if let Some(j) = *m {
+                let neg = got[j].map(|x| (-x).to_bits());
+                assert_eq!(
+                    got[i].map(f64::to_bits),
+                    neg,
+                    "{}: slot {i} mirrors {j}",
+                    C::NAME
+                );
+            }
+        }
+    }
+
     /// The lane program against `eval` on random states: with `f64` lanes
     /// (the scalar arithmetic) and, where the CPU has it, eight AVX-512
     /// lanes of different constraints and states.
@@ -469,6 +524,7 @@ mod tests {
                 let e = C::eval_lanes(|p| cs[j].parameter(p), &arr(&xs[j]), &arr(&vs[j]), t)
                     .expect("generated constraints have a lane program");
                 close(&scalar[j], &lane(&e, |x| x), 1e-14, C::NAME);
+                force_close(&cs[j], &scalar[j], (&xs[j], &vs[j], t), 1.0 + j as f64);
             }
             #[cfg(target_arch = "x86_64")]
             if crate::layout::avx512::available() {

@@ -221,4 +221,35 @@ pub trait Constraint<const N: usize, const D: usize>: Clone + Send + Sync + 'sta
         let _ = (param, x, v, t);
         None
     }
+
+    /// The terms of the damped energy force (reference eq. 2) on `L::WIDTH`
+    /// states at once, `T_i = Σ_k (−ks C_k − kd Ċ_k) J_ki` for every slot
+    /// `i`, with inputs as for [`eval_lanes`](Constraint::eval_lanes) and
+    /// stiffness `ks`, damping `kd` per lane.
+    ///
+    /// `#[constraint]` generates it from the terms as nodes of its graph,
+    /// where two rewrites apply that the separate `C`, `J`, `Ċ` hide: a
+    /// factor common to the whole Jacobian (for `|a − b| − r`, `1/|l|`) is
+    /// multiplied into the scale once, and the scale is expanded over its
+    /// square roots and reciprocals and refactored where that is cheaper.
+    /// For a distance the force becomes the hand-written spring kernel's
+    /// `(−ks + (ks r |l| − kd l·l̇)/|l|²) l`: no `1/|l|`, the root and the
+    /// division side by side. The values agree with eq. 2 computed from
+    /// [`eval`](Constraint::eval) to rounding, the singular points stay
+    /// singular (the expansion is not
+    /// used where it would cancel a division: `|l| = 0` still gives a NaN).
+    /// A mirrored slot's terms are the exact negation of its mirror's.
+    /// The default returns `None`.
+    #[inline(always)]
+    fn force_lanes<L: Lanes>(
+        param: impl Fn(usize) -> L,
+        ks: L,
+        kd: L,
+        x: &[[L; 3]; N],
+        v: &[[L; 3]; N],
+        t: L,
+    ) -> Option<[[L; 3]; N]> {
+        let _ = (param, ks, kd, x, v, t);
+        None
+    }
 }

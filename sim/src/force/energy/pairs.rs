@@ -19,24 +19,35 @@
 //! coordinate arrays (no per-force transposition, as the energy kernel of
 //! [`super::avx2`] has to do) and the force on `b` is never computed.
 //!
-//! The arithmetic of a force is the lane program's on AVX2 lanes
-//! ([`super::avx2::F64x4`]), the same as the energy kernel's; the order in
-//! which a particle receives its terms is the spring kernel's. Where the
-//! spring kernel turned a piece round (so that `a0 < b0`) the law evaluates
-//! the pair the other way round and negates the force, which is exact.
+//! The arithmetic of a force is the constraint's force program
+//! ([`Constraint::force_lanes`]: the terms `s J` as the compiler simplified
+//! them) on AVX2 lanes ([`super::avx2::F64x4`]), or, for a constraint
+//! without one, its lane program's `C`, `J`, `Ċ` combined as
+//! `EnergyForce::terms` does; the order in which a particle receives its
+//! terms is the spring kernel's. Where the spring kernel turned a piece
+//! round (so that `a0 < b0`) the law evaluates the pair the other way round
+//! and negates the force, which is exact. The run's constants (`ks`, `kd`,
+//! the time and the first parameters, splatted) are made once per piece
+//! ([`PairLaw::piece`]), so that products of them (`ks r`) leave the loop.
 //!
 //! Used on CPUs with AVX2 but not AVX-512 (where the energy kernel's
 //! AVX-512 form is kept), for runs of uniform constants (the same `ks`,
 //! `kd` and parameters, bit for bit) long enough on average.
 //!
 //! Measured (`SPRING_RATIO=5 cargo bench --bench spring_force`, AMD Zen 3
-//! VM, generated / hand-written): 1.16–1.18 against 1.19–1.25 for the
-//! energy kernel with mirrors. With the law written by hand in the form a
-//! lane program with fused multiply-adds would give (`C`, `J`, `Ċ`, then
-//! `s J`), 1.11–1.14: what is left is the constraint form itself, whose
-//! `J = l/|l|` and `s J` cost two products and a longer dependence chain
-//! more than eq. 1's `c l` with `c` from one division, and the lane
-//! program's separate multiplies and adds.
+//! VM, generated / hand-written, three runs each):
+//!
+//! | the law of a chunk | ratio |
+//! |---|---|
+//! | lane program `C`, `J`, `Ċ`, then `s J` | 1.16–1.21 |
+//! | force program | 1.08–1.09 |
+//! | force program, the run's constants made once per piece | 1.01–1.04 |
+//! | the hand-written spring's law on this route (a check of the route) | 0.99–1.01 |
+//!
+//! The force program of a distance is the hand-written kernel's
+//! `(−ks + (ks r |l| − kd l·l̇)/|l|²) l`; the lane program computed
+//! `1/|l|`, `J = l/|l|` and `s J`: two more products, a range check on the
+//! inverse square root and a longer dependence chain.
 
 use super::EnergyForce;
 use crate::constraint::Constraint;
@@ -54,7 +65,9 @@ pub(super) fn cache<C: Constraint<N, D>, const N: usize, const D: usize>(
     #[cfg(target_arch = "x86_64")]
     {
         let mirrored = N == 2 && D == 1 && C::MIRRORS.get(1) == Some(&Some(0));
-        let lanes = C::eval_lanes::<f64>(|_| 0.0, &[[0.0; 3]; N], &[[0.0; 3]; N], 0.0).is_some();
+        let zero = [[0.0; 3]; N];
+        let lanes = C::force_lanes::<f64>(|_| 0.0, 0.0, 0.0, &zero, &zero, 0.0).is_some()
+            || C::eval_lanes::<f64>(|_| 0.0, &zero, &zero, 0.0).is_some();
         if !(mirrored && lanes && Isa::best() == Isa::Avx2) || forces.len() > u32::MAX as usize {
             return None;
         }
@@ -174,11 +187,45 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Law for Pairs<'_, C, N
     }
 }
 
+/// Most parameters of a constraint whose splats a piece keeps (the rest
+/// are read chunk by chunk).
+#[cfg(target_arch = "x86_64")]
+const PIECE_PARAMS: usize = 6;
+
+/// The constants of a piece's chunks: `ks`, `kd`, the time and the
+/// constraint's first [`PIECE_PARAMS`] parameters, splatted.
+#[cfg(target_arch = "x86_64")]
+pub(super) struct Shared {
+    ks: super::avx2::F64x4,
+    kd: super::avx2::F64x4,
+    t: super::avx2::F64x4,
+    params: [super::avx2::F64x4; PIECE_PARAMS],
+}
+
 #[cfg(target_arch = "x86_64")]
 impl<C: Constraint<N, D>, const N: usize, const D: usize> PairLaw for Pairs<'_, C, N, D> {
+    type Piece = Shared;
+
+    #[inline(always)]
+    unsafe fn piece(&self, run: &Run) -> Shared {
+        use super::avx2::F64x4;
+        use crate::constraint::Lanes;
+        let head = &self.forces[run.id as usize];
+        Shared {
+            ks: F64x4::splat(head.ks),
+            kd: F64x4::splat(head.kd),
+            t: F64x4::splat(self.t),
+            params: std::array::from_fn(|p| match p < C::PARAMETERS.len() {
+                true => F64x4::splat(head.constraint.parameter(p)),
+                false => F64x4::splat(f64::NAN),
+            }),
+        }
+    }
+
     #[inline(always)]
     unsafe fn forces(
         &self,
+        shared: &Shared,
         run: &Run,
         st: &State,
         k: usize,
@@ -201,26 +248,30 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> PairLaw for Pairs<'_, 
                 (vs[0][c], vs[1][c]) = (F64x4(va[c]), F64x4(vb[c]));
             }
         }
-        let head = &self.forces[run.id as usize];
-        let c = &head.constraint;
-        let e = C::eval_lanes(
-            |p| F64x4::splat(c.parameter(p)),
-            &xs,
-            &vs,
-            F64x4::splat(self.t),
-        );
-        let Some(e) = e else {
-            // `cache` checked that the constraint has a lane program.
-            // SAFETY: AVX (caller).
-            return [unsafe { _mm256_set1_pd(f64::NAN) }; 3];
+        let Shared {
+            ks, kd, t: time, ..
+        } = *shared;
+        let param = |p: usize| match shared.params.get(p) {
+            Some(&v) => v,
+            None => F64x4::splat(self.forces[run.id as usize].constraint.parameter(p)),
         };
-        // EnergyForce::terms for slot a, as the energy kernel computes it.
-        let (ks, kd) = (F64x4::splat(head.ks), F64x4::splat(head.kd));
-        let s = -ks * e.c[0] - kd * e.cdot[0];
+        // The force program where the constraint has one; else the lane
+        // program's C, J, Ċ, then EnergyForce::terms for slot a, as the
+        // energy kernel computes it.
+        let ta = match C::force_lanes(param, ks, kd, &xs, &vs, time) {
+            Some(t) => t[0],
+            None => match C::eval_lanes(param, &xs, &vs, time) {
+                Some(e) => {
+                    let s = -ks * e.c[0] - kd * e.cdot[0];
+                    e.jac[0][0].map(|j| j * s)
+                }
+                // `cache` checked that the constraint has a lane program.
+                None => [F64x4::splat(f64::NAN); 3],
+            },
+        };
         // The force on the piece's `a` particles: on slot b (−T_a) when
         // the piece was turned round.
-        let j = &e.jac[0][0];
-        let mut t = [(j[0] * s).0, (j[1] * s).0, (j[2] * s).0];
+        let mut t = ta.map(|t| t.0);
         for t in &mut t {
             // SAFETY: AVX (caller).
             unsafe {

@@ -85,19 +85,49 @@ fn lanes(n: usize) -> __m256d {
 /// mirrored particles ([`crate::constraint::Constraint::MIRRORS`]) is the
 /// energy group's law.
 pub(crate) trait PairLaw {
+    /// What every chunk of a piece shares (its run's constants, splatted),
+    /// made once per piece so that the chunks find it in registers.
+    type Piece;
+
+    /// The constants of `run`'s chunks.
+    ///
+    /// # Safety
+    /// AVX2 and FMA (as [`forces`](Self::forces)).
+    unsafe fn piece(&self, run: &Run) -> Self::Piece;
+
     /// # Safety
     /// AVX2 and FMA (the implementation is inlined into this module's
     /// kernels, which are compiled with them), and the state arrays padded
-    /// by 4 numbers past the run.
-    unsafe fn forces(&self, run: &Run, st: &State, k: usize, keep: __m256d) -> [__m256d; 3];
+    /// by 4 numbers past the run; `piece` from [`piece`](Self::piece) of
+    /// the same `run`.
+    unsafe fn forces(
+        &self,
+        piece: &Self::Piece,
+        run: &Run,
+        st: &State,
+        k: usize,
+        keep: __m256d,
+    ) -> [__m256d; 3];
 }
 
 /// The damped spring of eq. 1, rearranged as the module docs say.
 pub(super) struct Spring;
 
 impl PairLaw for Spring {
+    type Piece = ();
+
     #[inline(always)]
-    unsafe fn forces(&self, run: &Run, st: &State, k: usize, keep: __m256d) -> [__m256d; 3] {
+    unsafe fn piece(&self, _: &Run) {}
+
+    #[inline(always)]
+    unsafe fn forces(
+        &self,
+        _: &(),
+        run: &Run,
+        st: &State,
+        k: usize,
+        keep: __m256d,
+    ) -> [__m256d; 3] {
         // SAFETY: AVX2 and FMA, padded state (caller).
         unsafe { forces(run, st, k, keep) }
     }
@@ -276,10 +306,12 @@ unsafe fn piece<'s, L: PairLaw>(
 ) -> &'s [[__m256d; 3]] {
     debug_assert!(run.len <= PIECE);
     let chunks = run.len.div_ceil(W).min(CHUNKS);
+    // SAFETY: AVX2 and FMA (caller).
+    let shared = unsafe { law.piece(run) };
     for (j, s) in s.iter_mut().enumerate().take(chunks) {
         let k = j * W;
         // SAFETY: padded state (caller).
-        s.write(unsafe { law.forces(run, st, k, lanes(run.len - k)) });
+        s.write(unsafe { law.forces(&shared, run, st, k, lanes(run.len - k)) });
     }
     // SAFETY: the first `chunks` entries were written just above.
     unsafe { std::slice::from_raw_parts(s.as_ptr().cast(), chunks) }
