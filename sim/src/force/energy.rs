@@ -118,19 +118,23 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
     #[inline(always)]
     fn add_into(&self, ctx: &ForceContext, f: &mut [Vec3], base: usize) {
         let (x, v) = self.gather(ctx);
-        let e = self.constraint.eval(&x, &v, ctx.t);
-        for k in 0..D {
-            let s = -self.ks * e.c[k] - self.kd * e.cdot[k];
-            for (i, &p) in self.particles.iter().enumerate() {
-                f[p - base] += e.jac[k][i] * s;
-            }
+        let t = self.terms(&x, &v, ctx.t);
+        for (t, &p) in t.iter().zip(&self.particles) {
+            f[p - base] += t;
         }
     }
 
     /// The terms `Σ_k (−ks C_k − kd Ċ_k) J_ki` this force adds to each of
-    /// its particles `i`, at positions `x` and velocities `v`.
+    /// its particles `i`, at positions `x` and velocities `v`: the
+    /// constraint's force program ([`Constraint::force_lanes`] on one
+    /// `f64` lane) where it has one, else from [`Constraint::eval`].
     #[inline(always)]
     fn terms(&self, x: &[Vec3; N], v: &[Vec3; N], t: f64) -> [Vec3; N] {
+        let arr = |s: &[Vec3; N]| s.map(|p| [p.x, p.y, p.z]);
+        let param = |p: usize| self.constraint.parameter(p);
+        if let Some(terms) = C::force_lanes(param, self.ks, self.kd, &arr(x), &arr(v), t) {
+            return terms.map(|[a, b, c]| Vec3::new(a, b, c));
+        }
         let e = self.constraint.eval(x, v, t);
         let mut out = [Vec3::zeros(); N];
         for k in 0..D {

@@ -1,7 +1,8 @@
 //! The AVX2 form of the batched energy-force kernel ([`super::batch`]):
-//! four forces of a piece per 256-bit register, through the lane program
-//! the compiler generates ([`Constraint::eval_lanes`]), for CPUs without
-//! AVX-512 (AMD Zen 1–4, Intel client cores).
+//! four forces of a piece per 256-bit register, through the force program
+//! the compiler generates ([`Constraint::force_lanes`]; the lane program
+//! [`Constraint::eval_lanes`] for a constraint without one), for CPUs
+//! without AVX-512 (AMD Zen 1–4, Intel client cores).
 //!
 //! # The lanes
 //!
@@ -56,12 +57,15 @@
 //! every slot `i`: 12 consecutive numbers of the position (and velocity)
 //! array, three registers `[x₀ y₀ z₀ x₁] [y₁ z₁ x₂ y₂] [z₂ x₃ y₃ z₃]`,
 //! transposed by blends and shuffles into `[x, y, z]` lanes
-//! ([`layout::avx2::load_soa4`]). The lane program gives `C`, `J` and `Ċ` of the four forces, then
+//! ([`layout::avx2::load_soa4`]). The force program gives the terms of the
+//! four forces,
 //!
 //! ```text
 //! s_k = −ks C_k − kd Ċ_k,    T_i = Σ_k s_k J_ki          (the terms of EnergyForce::terms)
 //! ```
 //!
+//! as the compiler simplified them (for a constraint without a force
+//! program, the lane program's `C`, `J` and `Ċ` are combined so), each
 //! interleaved back into storage order ([`layout::avx2::interleave4`]) and
 //! stored in the piece's term buffer. `ks`, `kd` and the parameters are splatted from
 //! the piece's copy of its first force when the piece is uniform, gathered
@@ -363,43 +367,51 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
                 vs[i] = load4(v.as_ptr().add(at), m);
             }
         }
-        let (ks, kd, e) = if piece.uniform {
-            let c = &head.constraint;
-            let e = C::eval_lanes(|p| F64x4::splat(c.parameter(p)), &xs, &vs, time);
-            (F64x4::splat(head.ks), F64x4::splat(head.kd), e)
+        let (ks, kd) = if piece.uniform {
+            (F64x4::splat(head.ks), F64x4::splat(head.kd))
         } else {
             let lane = |j: usize| &forces[piece.at(k + j.min(m - 1))];
-            let e = C::eval_lanes(
-                |p| gather(|j| lane(j).constraint.parameter(p)),
-                &xs,
-                &vs,
-                time,
-            );
-            (gather(|j| lane(j).ks), gather(|j| lane(j).kd), e)
+            (gather(|j| lane(j).ks), gather(|j| lane(j).kd))
         };
-        let Some(e) = e else {
-            return false;
+        let param = |p: usize| {
+            if piece.uniform {
+                F64x4::splat(head.constraint.parameter(p))
+            } else {
+                gather(|j| forces[piece.at(k + j.min(m - 1))].constraint.parameter(p))
+            }
         };
-        // EnergyForce::terms, lane by lane: s_k = −ks C_k − kd Ċ_k,
-        // T_i = Σ_k s_k J_ki, back in storage order.
-        let mut s = [zero; D];
-        for (s, (c, cdot)) in s.iter_mut().zip(e.c.iter().zip(&e.cdot)) {
-            *s = -ks * *c - kd * *cdot;
-        }
+        // The force program where the constraint has one (EnergyForce::
+        // terms' arithmetic), else the lane program's C, J, Ċ combined as
+        // EnergyForce::terms does: s_k = −ks C_k − kd Ċ_k, T_i = Σ_k s_k J_ki.
+        let lane_terms: [[F64x4; 3]; N] = match C::force_lanes(param, ks, kd, &xs, &vs, time) {
+            Some(t) => t,
+            None => {
+                let Some(e) = C::eval_lanes(param, &xs, &vs, time) else {
+                    return false;
+                };
+                let mut s = [zero; D];
+                for (s, (c, cdot)) in s.iter_mut().zip(e.c.iter().zip(&e.cdot)) {
+                    *s = -ks * *c - kd * *cdot;
+                }
+                std::array::from_fn(|i| {
+                    std::array::from_fn(|a| {
+                        let mut sum = e.jac[0][i][a] * s[0];
+                        #[allow(clippy::needless_range_loop)] // (zip + skip: not inlined)
+                        for c in 1..D {
+                            sum = sum + e.jac[c][i][a] * s[c];
+                        }
+                        sum
+                    })
+                })
+            }
+        };
+        // Back in storage order.
         for (i, terms) in terms.iter_mut().enumerate() {
             if C::MIRRORS[i].is_some() {
                 // −T_j, read from slot j's terms by the sweep.
                 continue;
             }
-            let mut t = [zero.0; 3];
-            for (a, t) in t.iter_mut().enumerate() {
-                let mut sum = e.jac[0][i][a] * s[0];
-                #[allow(clippy::needless_range_loop)] // (zip + skip: not inlined)
-                for c in 1..D {
-                    sum = sum + e.jac[c][i][a] * s[c];
-                }
-                *t = sum.0;
-            }
+            let t = lane_terms[i].map(|t| t.0);
             let out = terms.as_mut_ptr().cast::<f64>();
             for (r, t) in layout::avx2::interleave4(t).into_iter().enumerate() {
                 // SAFETY: PAD + 3k + 4r + 4 ≤ PAD + 3 (PIECE + W) (k < len

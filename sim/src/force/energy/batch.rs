@@ -28,7 +28,11 @@
 //!   particles apart are summed in registers and added once (see
 //!   [`super::avx512::piece_add`]).
 //! * **Lanes, AVX2** ([`super::avx2`]). Four forces of a piece per
-//!   register through the same lane program, with correctly rounded `√`
+//!   register through the force program ([`Constraint::force_lanes`]: the
+//!   terms as the compiler simplified them, as the scalar
+//!   `EnergyForce::terms` computes them; measured as fast as the lane
+//!   program's `C`, `J`, `Ċ` then `s J` on chains of areas, angles and
+//!   volumes), with correctly rounded `√`
 //!   and `/`, and `1/√s` as `√s · (1/s)` (within 1.5 units in the last
 //!   place; on the AMD Zen 3 it was measured on, faster than the
 //!   single-precision estimate and Newton steps: see that module). The
