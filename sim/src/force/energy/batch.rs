@@ -40,10 +40,12 @@
 //!   apart are added in one sweep, each accumulator once.
 //! * **Lanes, elsewhere.** Inside a piece every load is from a contiguous
 //!   slice (`x[p_i(0) + k]`, `v[p_i(0) + k]`) and the loop over `k` calls
-//!   the inlined generated `eval` with no dependence between iterations, so
-//!   the compiler vectorises it. The generated code is plain `f64` arithmetic without fused
-//!   multiply-adds, and vector square roots and divisions are correctly
-//!   rounded, so a lane computes the same bits as the scalar `eval`. The
+//!   the inlined generated force program (or `eval`) with no dependence
+//!   between iterations, so the compiler vectorises it. The generated code
+//!   is plain `f64` arithmetic without fused multiply-adds (unless the
+//!   target has them), and vector square roots and divisions are correctly
+//!   rounded, so a lane computes the same bits as the scalar
+//!   `EnergyForce::terms`. The
 //!   terms are kept in a small buffer and added afterwards in `N` sweeps,
 //!   one per particle slot (the `a`-ends, then the `b`-ends, …): within a
 //!   sweep the particles are distinct and consecutive, and the sweeps run
@@ -432,7 +434,8 @@ fn tile_with<C: Constraint<N, D>, const N: usize, const D: usize>(
 }
 
 /// The terms of the forces of `piece` into `terms[i][k]`, each by the
-/// inlined scalar [`Constraint::eval`].
+/// inlined scalar `EnergyForce::terms` (the force program
+/// [`Constraint::force_lanes`] on one `f64` lane, or [`Constraint::eval`]).
 #[inline(always)]
 fn piece_terms<C: Constraint<N, D>, const N: usize, const D: usize>(
     forces: &[EnergyForce<C, N, D>],
