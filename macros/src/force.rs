@@ -51,6 +51,10 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 /// Most monomials an expansion may hold before the node is kept whole.
 const MAX_MONOMIALS: usize = 16;
 
+/// Largest power of a base in a monomial, in halves (`q^±4`); a product
+/// past it is kept whole.
+const MAX_POWER: i32 = 8;
+
 /// The terms `T_ia` (index `3i + a`) of the damped energy force of `d`
 /// over `n` particles, with `ks` and `kd` read as parameters `params` and
 /// `params + 1`. A slot whose Jacobian mirrors another's (`mirrors[i] =
@@ -168,6 +172,9 @@ struct Monomial {
 struct Expander<'g> {
     g: &'g Graph,
     radical: HashMap<Id, bool>,
+    /// Each node's expansion, computed once (a graph shares nodes, so an
+    /// unmemoised walk could visit a node exponentially often).
+    done: HashMap<Id, Option<Vec<Monomial>>>,
     /// Every base that appeared with a negative exponent before merging.
     divided: HashSet<Id>,
 }
@@ -197,6 +204,21 @@ impl Expander<'_> {
     }
 
     fn of(&mut self, id: Id) -> Option<Vec<Monomial>> {
+        if let Some(m) = self.done.get(&id) {
+            return m.clone();
+        }
+        let m = self.expand(id);
+        self.done.insert(id, m.clone());
+        m
+    }
+
+    /// The expansion of an operand: its own, or the operand whole (a base
+    /// to the first power) when it has none.
+    fn part(&mut self, id: Id) -> Vec<Monomial> {
+        self.of(id).unwrap_or_else(|| Self::atom(id, 2))
+    }
+
+    fn expand(&mut self, id: Id) -> Option<Vec<Monomial>> {
         let g = self.g;
         let m = match *g.node(id) {
             Node::Const(bits) => vec![Monomial {
@@ -204,17 +226,17 @@ impl Expander<'_> {
                 powers: BTreeMap::new(),
             }],
             Node::Neg(a) => {
-                let mut m = self.of(a)?;
+                let mut m = self.part(a);
                 m.iter_mut().for_each(|t| t.coef = -t.coef);
                 m
             }
             Node::Add(a, b) if self.radical(id) => {
-                let mut m = self.of(a)?;
-                m.extend(self.of(b)?);
+                let mut m = self.part(a);
+                m.extend(self.part(b));
                 m
             }
             Node::Mul(a, b) => {
-                let (x, y) = (self.of(a)?, self.of(b)?);
+                let (x, y) = (self.part(a), self.part(b));
                 if x.len() * y.len() > MAX_MONOMIALS {
                     return None;
                 }
@@ -223,7 +245,11 @@ impl Expander<'_> {
                     for q in &y {
                         let mut powers = p.powers.clone();
                         for (&base, &e) in &q.powers {
-                            *powers.entry(base).or_insert(0) += e;
+                            let sum = powers.get(&base).copied().unwrap_or(0) + e;
+                            if sum.abs() > MAX_POWER {
+                                return None;
+                            }
+                            powers.insert(base, sum);
                         }
                         m.push(Monomial {
                             coef: p.coef * q.coef,
@@ -254,6 +280,7 @@ fn expand(g: &mut Graph, id: Id) -> Option<Id> {
     let mut ex = Expander {
         g,
         radical: HashMap::new(),
+        done: HashMap::new(),
         divided: HashSet::new(),
     };
     let terms = ex.of(id)?;
@@ -346,7 +373,8 @@ fn rebuild(g: &mut Graph, monomials: Vec<(f64, Vec<Id>)>) -> Id {
 /// product of them is the same for every evaluation with those
 /// parameters).
 fn product(g: &mut Graph, coef: f64, mut factors: Vec<Id>) -> Id {
-    factors.sort_by_key(|&f| (!only_params(g, f), f));
+    let params = only_params(g);
+    factors.sort_by_key(|&f| (!params[f.index()], f));
     let mut p = g.constant(1.0);
     let mut first = true;
     for f in factors {
@@ -364,13 +392,19 @@ fn product(g: &mut Graph, coef: f64, mut factors: Vec<Id>) -> Id {
     }
 }
 
-/// Whether `id` depends on parameters (and constants) alone.
-fn only_params(g: &Graph, id: Id) -> bool {
-    match g.node(id) {
-        Node::Const(_) | Node::Extern(_) | Node::Input(Input::Param(_)) => true,
-        Node::Input(_) => false,
-        n => n.children().iter().all(|&c| only_params(g, c)),
+/// For every node, whether it depends on parameters (and constants) alone
+/// (the nodes are in topological order: children first).
+fn only_params(g: &Graph) -> Vec<bool> {
+    let mut mask: Vec<bool> = Vec::with_capacity(g.nodes().len());
+    for n in g.nodes() {
+        let own = match n {
+            Node::Const(_) | Node::Extern(_) | Node::Input(Input::Param(_)) => true,
+            Node::Input(_) => false,
+            n => n.children().iter().all(|c| mask[c.index()]),
+        };
+        mask.push(own);
     }
+    mask
 }
 
 /// The cost of computing `roots`: operations that do not depend on the
@@ -379,6 +413,7 @@ fn only_params(g: &Graph, id: Id) -> bool {
 /// longest dependence chain.
 pub fn cost(g: &Graph, roots: &[Id]) -> (usize, u32) {
     let live = g.live(roots);
+    let params = only_params(g);
     let mut ops = 0;
     let mut ready = vec![0u32; g.nodes().len()];
     for (i, n) in g.nodes().iter().enumerate() {
@@ -393,8 +428,7 @@ pub fn cost(g: &Graph, roots: &[Id]) -> (usize, u32) {
             Node::Sqrt(_) => (4, 16),
             _ => (4, 40),
         };
-        let id = g.node_id(i);
-        if !only_params(g, id) {
+        if !params[i] {
             ops += weight;
         }
         let after = n
@@ -484,6 +518,38 @@ mod tests {
     }
 
     #[test]
+    fn shared_nodes_are_expanded_once() {
+        // y_{k+1} = y_k · y_k / √q, 60 levels: a tree of 2⁶⁰ leaves, a
+        // graph of 180 nodes. The expansion finishes at once: one monomial
+        // per level, and where a power would pass q^±4 the product is kept
+        // whole, a base of its own.
+        let mut g = Graph::new();
+        let q = g.input(Input::Pos {
+            particle: 0,
+            axis: 0,
+        });
+        let s = g.sqrt(q);
+        let r = g.recip(s);
+        let mut y = g.input(Input::Pos {
+            particle: 0,
+            axis: 1,
+        });
+        for _ in 0..60 {
+            let yy = g.mul(y, y);
+            y = g.mul(yy, r);
+        }
+        let mut ex = Expander {
+            g: &g,
+            radical: HashMap::new(),
+            done: HashMap::new(),
+            divided: HashSet::new(),
+        };
+        let m = ex.of(y).expect("one monomial");
+        assert_eq!(m.len(), 1);
+        assert!(m[0].powers.values().all(|e| e.abs() <= MAX_POWER));
+    }
+
+    #[test]
     fn sums_without_roots_stay_whole() {
         let mut g = Graph::new();
         let [a, b, c] = [0, 1, 2].map(|axis| g.input(Input::Pos { particle: 0, axis }));
@@ -492,6 +558,7 @@ mod tests {
         let mut ex = Expander {
             g: &g,
             radical: HashMap::new(),
+            done: HashMap::new(),
             divided: HashSet::new(),
         };
         let m = ex.of(abc).expect("small");
