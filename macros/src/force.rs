@@ -42,7 +42,10 @@
 //! the plain form divides by. The values agree with the plain form's to
 //! rounding (a few units in the last place of the terms' size: the
 //! expansion moves roundings, and `−ks + ks r/|l|` cancels near rest as
-//! `|l| − r` does).
+//! `|l| − r` does). One range shrinks: `1/q` overflows where `1/√q` does
+//! not, so a distance force is infinite or NaN once `|l|²` is below the
+//! smallest normal number (`|l| < 1.5·10⁻¹⁵⁴`), as the hand-written spring
+//! kernel's is, and the system refuses the step there as at `|l| = 0`.
 
 use crate::derive::Derived;
 use crate::ir::{Graph, Id, Input, Node};

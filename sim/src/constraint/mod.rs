@@ -237,7 +237,9 @@ pub trait Constraint<const N: usize, const D: usize>: Clone + Send + Sync + 'sta
     /// division side by side. The values agree with eq. 2 computed from
     /// [`eval`](Constraint::eval) to rounding, the singular points stay
     /// singular (the expansion is not
-    /// used where it would cancel a division: `|l| = 0` still gives a NaN).
+    /// used where it would cancel a division: `|l| = 0` still gives a NaN;
+    /// and as in the hand-written spring kernel, `1/|l|²` overflows for
+    /// `|l| < 1.5·10⁻¹⁵⁴`, which the system refuses as singular too).
     /// A mirrored slot's terms are the exact negation of its mirror's.
     /// The default returns `None`.
     #[inline(always)]
