@@ -24,8 +24,9 @@
 //!   spring's batched kernel with its own lane program as the law
 //!   (`sim/src/force/energy/pairs.rs`), so `spring_force` then compares
 //!   the two laws alone. With the compiler's force program
-//!   (`Constraint::force_lanes`) as the law: 1.01–1.04 on the Zen 3 VM
-//!   (1.16–1.21 with the lane program's `C`, `J`, `Ċ`, then `s J`).
+//!   (`Constraint::force_lanes`) as the law: 1.00–1.055 (median 1.03 of 12
+//!   runs) on the Zen 3 VM (1.16–1.21 with the lane program's `C`, `J`,
+//!   `Ċ`, then `s J`).
 //!
 //! `SPRING_RATIO=ROUNDS cargo bench --bench spring_force` measures the
 //! ratio generated / hand-written in one run instead: `ROUNDS` rounds of

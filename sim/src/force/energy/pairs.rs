@@ -35,13 +35,13 @@
 //! `kd` and parameters, bit for bit) long enough on average.
 //!
 //! Measured (`SPRING_RATIO=5 cargo bench --bench spring_force`, AMD Zen 3
-//! VM, generated / hand-written, three runs each):
+//! VM, generated / hand-written, three runs each unless said):
 //!
 //! | the law of a chunk | ratio |
 //! |---|---|
 //! | lane program `C`, `J`, `Ċ`, then `s J` | 1.16–1.21 |
 //! | force program | 1.08–1.09 |
-//! | force program, the run's constants made once per piece | 1.01–1.04 |
+//! | force program, the run's constants made once per piece | 1.00–1.055 (median 1.03 of 12 runs) |
 //! | the hand-written spring's law on this route (a check of the route) | 0.99–1.01 |
 //!
 //! The force program of a distance is the hand-written kernel's
