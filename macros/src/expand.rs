@@ -26,6 +26,7 @@ use crate::ctxt::Ctxt;
 use crate::derive::{derive, Derived};
 use crate::dump;
 use crate::emit::{emit, Program, Sources};
+use crate::factor;
 use crate::force;
 use crate::ir::{Graph, Id, Node};
 use crate::lanes::{emit_lanes, LaneProgram, Schedule};
@@ -63,7 +64,16 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
             let mirrors = mirror_slots(&g, &derived, shape.n);
             let n_params = sig.params.len();
             let force = force::terms(&mut g, &derived, shape.n, n_params, &mirrors);
-            let generated = generate(&args, &shape, &sig, &g, &derived, (&mirrors, &force));
+            let value = factor::value_roots(&mut g, &derived.c);
+            let generated = generate(
+                &args,
+                &shape,
+                &sig,
+                &g,
+                &derived,
+                (&mirrors, &force),
+                &value,
+            );
             quote!(#original #generated)
         }
         (result, _) => {
@@ -214,7 +224,8 @@ fn mirror_slots(g: &Graph, d: &Derived, n: usize) -> Vec<Option<usize>> {
 }
 
 /// The generated items; `force` is the slots' mirrors and the force
-/// program's terms (`force::terms`).
+/// program's terms (`force::terms`), `value` the roots of the value
+/// program (`factor::value_roots`).
 fn generate(
     args: &Args,
     shape: &Shape,
@@ -222,6 +233,7 @@ fn generate(
     g: &Graph,
     d: &Derived,
     force: (&[Option<usize>], &[Id]),
+    value: &[Id],
 ) -> TokenStream {
     let (mirror_of, force_terms) = force;
     let krate = &args.krate;
@@ -254,7 +266,7 @@ fn generate(
         .collect();
 
     // Roots of each function.
-    let value_roots = d.c.clone();
+    let value_roots = value.to_vec();
     let grad_roots: Vec<Id> = d.c.iter().chain(d.jac.iter().flatten()).copied().collect();
     let eval_roots: Vec<Id> = grad_roots.iter().chain(&d.cdot).copied().collect();
     let hess_roots: Vec<Id> = grad_roots
@@ -347,8 +359,11 @@ fn generate(
         lets(&p_hess),
         lets(&p_second),
     );
-    let (c_v, c_g, j_g, c_e, j_e, d_e) = (
-        c_of(&p_value),
+    let c_v = {
+        let c = value_roots.iter().map(|&id| p_value.value(id));
+        quote!([#(#c),*])
+    };
+    let (c_g, j_g, c_e, j_e, d_e) = (
         c_of(&p_grad),
         jac_of(&p_grad),
         c_of(&p_eval),

@@ -15,6 +15,7 @@
 //! derive.rs     C, J, Ċ, H, ∂Ċ/∂x as nodes of one graph
 //! force.rs      the damped force's terms s J as nodes too: J's common factor out, the scale expanded over its roots
 //! reassoc.rs    the second derivatives' products re-formed, earliest-ready factors first
+//! factor.rs     the value program's sums with their common factors taken out
 //! emit.rs       topologically ordered `let`s of the live nodes, each computed once
 //! lanes.rs      the same program over a lane type (eval on 8 forces per AVX-512 register, 4 per AVX2)
 //! expand.rs     the struct, the trait impl, the error fallback;  dump.rs  #[constraint(dump)]
@@ -80,6 +81,7 @@ mod diff;
 mod dump;
 mod emit;
 mod expand;
+mod factor;
 mod force;
 mod ir;
 mod lanes;
