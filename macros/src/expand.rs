@@ -55,7 +55,10 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
     let sig = signature::parse(&cx, &item);
     let mut g = Graph::new();
     let c = parse::lower(&cx, &mut g, &sig, &item.block);
-    let original = strip_time_markers(item.clone());
+    let mut original = strip_time_markers(item.clone());
+    // The function stays callable, but a user who only uses its struct
+    // should not be told it is never used.
+    original.attrs.push(syn::parse_quote!(#[allow(dead_code)]));
     let shape = Shape::new(&item, &sig);
     match (cx.check(), c) {
         (Ok(()), Some(c)) => {
@@ -387,11 +390,16 @@ fn generate(
     });
 
     // The force program on lanes: ks and kd are the parameters after the
-    // function's own.
+    // function's own, named apart from them (their locals are `p_<name>`).
     let force_src = {
         let mut src = src(true);
-        src.params.push(Ident::new("__ks", Span::mixed_site()));
-        src.params.push(Ident::new("__kd", Span::mixed_site()));
+        for base in ["__ks", "__kd"] {
+            let mut name = base.to_string();
+            while params.iter().any(|p| *p == name) {
+                name.push('_');
+            }
+            src.params.push(Ident::new(&name, Span::mixed_site()));
+        }
         src
     };
     let p_force = emit_lanes(g, force_terms, &force_src, krate, Schedule::Throughput);
@@ -457,7 +465,9 @@ fn generate(
     let imp = quote_spanned! {span=>
         // Generated straight-line code: names are derived from nodes, and a
         // `let` may be read once; the style lints do not apply.
-        #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens, non_snake_case)]
+        // `dead_code`: a user who only makes the struct a force never calls
+        // these helpers.
+        #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens, non_snake_case, dead_code)]
         impl #name {
             /// `C` and its Jacobian blocks `J[k][i] = ∂C_k/∂x_i`, without `Ċ`.
             #[inline]
