@@ -215,9 +215,14 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> PairLaw for Pairs<'_, 
             ks: F64x4::splat(head.ks),
             kd: F64x4::splat(head.kd),
             t: F64x4::splat(self.t),
-            params: std::array::from_fn(|p| match p < C::PARAMETERS.len() {
-                true => F64x4::splat(head.constraint.parameter(p)),
-                false => F64x4::splat(f64::NAN),
+            params: std::array::from_fn(|p| {
+                // Past the parameters: never read (and `parameter` is not
+                // asked for them, whose default would allocate).
+                if p < C::PARAMETERS.len() {
+                    F64x4::splat(head.constraint.parameter(p))
+                } else {
+                    F64x4::splat(f64::NAN)
+                }
             }),
         }
     }
