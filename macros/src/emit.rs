@@ -14,7 +14,9 @@
 //!                                     no longer waits for the square root)
 //! a·b + c        →  mul_add(a, b, c)  when a·b has no other use and fusing
 //!                                     does not lengthen the chain (also
-//!                                     a·b − c, c − a·b: Graph::fused_sums)
+//!                                     a·b − c, c − a·b: Graph::fused_sums;
+//!                                     with emit_with(.., true), whenever
+//!                                     a·b has no other use)
 //! ```
 //!
 //! `mul_add` is the runtime's `constraint::fma`: one fused instruction
@@ -88,6 +90,13 @@ pub fn literal(c: f64) -> TokenStream {
 
 /// Emit the computation of `roots`.
 pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
+    emit_with(g, roots, src, false)
+}
+
+/// [`emit`], and with `every` each sum with a product of its own is fused
+/// whatever the latency model says ([`Graph::fused_sums`]): fewer
+/// operations for code whose evaluations the processor overlaps.
+pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program {
     let nodes = g.nodes();
     let live = g.live(roots);
     let mut uses = vec![0usize; nodes.len()];
@@ -155,7 +164,7 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
         }
         sq
     };
-    let (fused, absorbed) = g.fused_sums(roots, &live, &uses, false, |m| match nodes[m.index()] {
+    let (fused, absorbed) = g.fused_sums(roots, &live, &uses, every, |m| match nodes[m.index()] {
         Node::Mul(a, b) if !folded[a.index()] && !folded[b.index()] && !squares[m.index()] => {
             Some((a, b))
         }

@@ -25,7 +25,7 @@ use crate::attr::{self, Args};
 use crate::ctxt::Ctxt;
 use crate::derive::{derive, Derived};
 use crate::dump;
-use crate::emit::{emit, Program, Sources};
+use crate::emit::{emit, emit_with, Program, Sources};
 use crate::factor;
 use crate::force;
 use crate::ir::{Graph, Id, Node};
@@ -285,7 +285,11 @@ fn generate(
         .collect();
 
     let p_value = emit(g, &value_roots, &src(false));
-    let p_grad = emit(g, &grad_roots, &src(false));
+    // value_gradient with every lone product fused: measured faster where
+    // fused multiply-adds exist (interleaved with SymPy/CasADi, target-cpu=
+    // native: area 0.98 -> 1.02, dihedral 1.11 -> 1.20 of the best's speed;
+    // values and Hessians were not faster so, and stay latency-scheduled).
+    let p_grad = emit_with(g, &grad_roots, &src(false), true);
     let p_eval = emit(g, &eval_roots, &src(true));
     let p_hess = emit(g, &hess_roots, &src(false));
     let p_second = emit(g, &second_roots, &src(true));
