@@ -336,20 +336,18 @@ fn generate(
         quote!([#(#rows),*])
     };
 
-    // The lane program's outputs (`L` values, constants splatted).
+    // The lane program's outputs (`L` values, constants splatted); a lane
+    // program's output triples as `[[a, b, c], …]`.
     let l_ty = LaneProgram::number_type();
-    let lane_c = d.c.iter().map(|&id| p_lanes.value(id));
-    let lane_jac = d.jac.iter().map(|row| {
-        let parts = row.chunks(3).map(|c| {
-            let (a, b, e) = (
-                p_lanes.value(c[0]),
-                p_lanes.value(c[1]),
-                p_lanes.value(c[2]),
-            );
+    let lane3 = |p: &LaneProgram, ids: &[Id]| {
+        let parts = ids.chunks(3).map(|c| {
+            let (a, b, e) = (p.value(c[0]), p.value(c[1]), p.value(c[2]));
             quote!([#a, #b, #e])
         });
         quote!([#(#parts),*])
-    });
+    };
+    let lane_c = d.c.iter().map(|&id| p_lanes.value(id));
+    let lane_jac = d.jac.iter().map(|row| lane3(&p_lanes, row));
     let lane_cdot = d.cdot.iter().map(|&id| p_lanes.value(id));
     let lane_lets = &p_lanes.lets;
     let param = Ident::new("param", Span::mixed_site());
@@ -408,14 +406,7 @@ fn generate(
     };
     let p_force = emit_lanes(g, force_terms, &force_src, krate, Schedule::Throughput);
     let force_lets = &p_force.lets;
-    let force_out = force_terms.chunks(3).map(|c| {
-        let (a, b, e) = (
-            p_force.value(c[0]),
-            p_force.value(c[1]),
-            p_force.value(c[2]),
-        );
-        quote!([#a, #b, #e])
-    });
+    let force_out = lane3(&p_force, force_terms);
     let (ks_arg, kd_arg, own) = (
         Ident::new("ks", Span::mixed_site()),
         Ident::new("kd", Span::mixed_site()),
@@ -615,7 +606,7 @@ fn generate(
                     }
                 };
                 #(#force_lets)*
-                ::core::option::Option::Some([#(#force_out),*])
+                ::core::option::Option::Some(#force_out)
             }
         }
     };

@@ -182,7 +182,16 @@ struct Expander<'g> {
     divided: HashSet<Id>,
 }
 
-impl Expander<'_> {
+impl<'g> Expander<'g> {
+    fn new(g: &'g Graph) -> Self {
+        Expander {
+            g,
+            radical: HashMap::new(),
+            done: HashMap::new(),
+            divided: HashSet::new(),
+        }
+    }
+
     /// Whether `id` holds a root or reciprocal outside any sum of plain
     /// terms: worth expanding.
     fn radical(&mut self, id: Id) -> bool {
@@ -280,12 +289,7 @@ impl Expander<'_> {
 /// `id` rebuilt from its expansion, or `None` when it cannot be expanded
 /// or the expansion would lose a singular point.
 fn expand(g: &mut Graph, id: Id) -> Option<Id> {
-    let mut ex = Expander {
-        g,
-        radical: HashMap::new(),
-        done: HashMap::new(),
-        divided: HashSet::new(),
-    };
+    let mut ex = Expander::new(g);
     let terms = ex.of(id)?;
     let divided = ex.divided;
     // Merge like monomials; drop the bases whose exponents cancelled.
@@ -321,7 +325,9 @@ fn expand(g: &mut Graph, id: Id) -> Option<Id> {
         }
         monomials.push((coef, factors));
     }
-    Some(rebuild(g, monomials))
+    // Every factor exists now; rebuilding adds only sums and products.
+    let params = only_params(g);
+    Some(rebuild(g, monomials, &params))
 }
 
 /// How eagerly a factor is taken out of a sum: reciprocals, then roots.
@@ -334,7 +340,9 @@ fn rank(g: &Graph, f: Id) -> u8 {
 }
 
 /// `Σ coef Π factors`, taking out the factor most monomials share first.
-fn rebuild(g: &mut Graph, monomials: Vec<(f64, Vec<Id>)>) -> Id {
+/// `params`: [`only_params`] of the graph before the rebuild (every factor
+/// is in it).
+fn rebuild(g: &mut Graph, monomials: Vec<(f64, Vec<Id>)>, params: &[bool]) -> Id {
     let mut count: BTreeMap<Id, usize> = BTreeMap::new();
     for (_, fs) in &monomials {
         let mut seen: Vec<Id> = fs.clone();
@@ -351,7 +359,7 @@ fn rebuild(g: &mut Graph, monomials: Vec<(f64, Vec<Id>)>) -> Id {
     let Some(f) = best else {
         let mut sum = g.constant(0.0);
         for (coef, fs) in monomials {
-            let t = product(g, coef, fs);
+            let t = product(g, coef, fs, params);
             sum = g.add(sum, t);
         }
         return sum;
@@ -366,17 +374,16 @@ fn rebuild(g: &mut Graph, monomials: Vec<(f64, Vec<Id>)>) -> Id {
             None => without.push((coef, fs)),
         }
     }
-    let inner = rebuild(g, with);
+    let inner = rebuild(g, with, params);
     let taken = g.mul(f, inner);
-    let rest = rebuild(g, without);
+    let rest = rebuild(g, without, params);
     g.add(rest, taken)
 }
 
 /// `coef Π factors`, the factors that depend on parameters alone first (a
 /// product of them is the same for every evaluation with those
 /// parameters).
-fn product(g: &mut Graph, coef: f64, mut factors: Vec<Id>) -> Id {
-    let params = only_params(g);
+fn product(g: &mut Graph, coef: f64, mut factors: Vec<Id>, params: &[bool]) -> Id {
     factors.sort_by_key(|&f| (!params[f.index()], f));
     let mut p = g.constant(1.0);
     let mut first = true;
@@ -541,12 +548,7 @@ mod tests {
             let yy = g.mul(y, y);
             y = g.mul(yy, r);
         }
-        let mut ex = Expander {
-            g: &g,
-            radical: HashMap::new(),
-            done: HashMap::new(),
-            divided: HashSet::new(),
-        };
+        let mut ex = Expander::new(&g);
         let m = ex.of(y).expect("one monomial");
         assert_eq!(m.len(), 1);
         assert!(m[0].powers.values().all(|e| e.abs() <= MAX_POWER));
@@ -558,12 +560,7 @@ mod tests {
         let [a, b, c] = [0, 1, 2].map(|axis| g.input(Input::Pos { particle: 0, axis }));
         let ab = g.add(a, b);
         let abc = g.mul(ab, c);
-        let mut ex = Expander {
-            g: &g,
-            radical: HashMap::new(),
-            done: HashMap::new(),
-            divided: HashSet::new(),
-        };
+        let mut ex = Expander::new(&g);
         let m = ex.of(abc).expect("small");
         assert_eq!(m.len(), 1, "(a + b) c is one monomial of two bases");
         assert_eq!(m[0].powers.len(), 2);

@@ -184,6 +184,25 @@ pub struct LaneEval<L, const N: usize, const D: usize> {
     pub cdot: [L; D],
 }
 
+impl<L: Lanes, const N: usize, const D: usize> LaneEval<L, N, D> {
+    /// The damped energy force's terms lane by lane (reference eq. 2,
+    /// `EnergyForce::terms`' arithmetic): `s_k = −ks C_k − kd Ċ_k`,
+    /// `T_ia = Σ_k s_k J_kia`, summed in `k` order.
+    #[inline(always)]
+    pub fn terms(&self, ks: L, kd: L) -> [[L; 3]; N] {
+        let s: [L; D] = std::array::from_fn(|k| -ks * self.c[k] - kd * self.cdot[k]);
+        std::array::from_fn(|i| {
+            std::array::from_fn(|a| {
+                let mut sum = self.jac[0][i][a] * s[0];
+                for (jac, s) in self.jac.iter().zip(&s).skip(1) {
+                    sum = sum + jac[i][a] * *s;
+                }
+                sum
+            })
+        })
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx512::F64x8;
 
@@ -488,6 +507,25 @@ mod tests {
                     want[a]
                 );
             }
+        }
+        // The lane program's terms (`LaneEval::terms`, the kernels' path for
+        // a constraint without a force program) are eq. 2's own arithmetic
+        // on the lane program's C, J, Ċ.
+        let le = C::eval_lanes(|p| c.parameter(p), &arr(x), &arr(v), t)
+            .expect("generated constraints have a lane program");
+        let lanes = le.terms(ks, kd);
+        for i in 0..N {
+            let mut want = Vec3::zeros();
+            for k in 0..D {
+                let jac = Vec3::from(le.jac[k][i]);
+                want += jac * (-ks * le.c[k] - kd * le.cdot[k]);
+            }
+            assert!(
+                (0..3).all(|a| lanes[i][a] == want[a]),
+                "{}: LaneEval::terms {:?} against {want:?}",
+                C::NAME,
+                lanes[i]
+            );
         }
         for (i, m) in C::MIRRORS.iter().enumerate() {
             if let Some(j) = *m {

@@ -385,25 +385,10 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
         // EnergyForce::terms does: s_k = −ks C_k − kd Ċ_k, T_i = Σ_k s_k J_ki.
         let lane_terms: [[F64x4; 3]; N] = match C::force_lanes(param, ks, kd, &xs, &vs, time) {
             Some(t) => t,
-            None => {
-                let Some(e) = C::eval_lanes(param, &xs, &vs, time) else {
-                    return false;
-                };
-                let mut s = [zero; D];
-                for (s, (c, cdot)) in s.iter_mut().zip(e.c.iter().zip(&e.cdot)) {
-                    *s = -ks * *c - kd * *cdot;
-                }
-                std::array::from_fn(|i| {
-                    std::array::from_fn(|a| {
-                        let mut sum = e.jac[0][i][a] * s[0];
-                        #[allow(clippy::needless_range_loop)] // (zip + skip: not inlined)
-                        for c in 1..D {
-                            sum = sum + e.jac[c][i][a] * s[c];
-                        }
-                        sum
-                    })
-                })
-            }
+            None => match C::eval_lanes(param, &xs, &vs, time) {
+                Some(e) => e.terms(ks, kd),
+                None => return false,
+            },
         };
         // Back in storage order.
         for (i, terms) in terms.iter_mut().enumerate() {

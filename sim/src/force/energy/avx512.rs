@@ -228,27 +228,14 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
         let Some(e) = e else {
             return false;
         };
-        // EnergyForce::terms, lane by lane: s_k = −ks C_k − kd Ċ_k,
-        // T_i = Σ_k s_k J_ki, back in storage order.
-        let mut s = [zero; D];
-        for (s, (c, cdot)) in s.iter_mut().zip(e.c.iter().zip(&e.cdot)) {
-            *s = -ks * *c - kd * *cdot;
-        }
-        // The unused lanes of a partial chunk are zeroed: shifted, they
-        // would land on the window's last particles.
+        // EnergyForce::terms, lane by lane, back in storage order. The
+        // unused lanes of a partial chunk are zeroed: shifted, they would
+        // land on the window's last particles.
+        let terms = e.terms(ks, kd);
         let keep = first(m);
-        let mut cur = [[zero.0; 3]; N];
-        for (i, cur) in cur.iter_mut().enumerate() {
-            let mut t = [zero.0; 3];
-            for (a, t) in t.iter_mut().enumerate() {
-                let mut sum = e.jac[0][i][a] * s[0];
-                for (jac, s) in e.jac.iter().zip(&s).skip(1) {
-                    sum = sum + jac[i][a] * *s;
-                }
-                *t = _mm512_maskz_mov_pd(keep, sum.0);
-            }
-            *cur = aos::interleave8(t);
-        }
+        let cur: [[__m512d; 3]; N] = std::array::from_fn(|i| {
+            aos::interleave8(terms[i].map(|t| _mm512_maskz_mov_pd(keep, t.0)))
+        });
         // Block k / 8 of the near window, then the far slots' chunks.
         let mut block = [zero.0; 3];
         for i in 0..N {

@@ -266,10 +266,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> PairLaw for Pairs<'_, 
         let ta = match C::force_lanes(param, ks, kd, &xs, &vs, time) {
             Some(t) => t[0],
             None => match C::eval_lanes(param, &xs, &vs, time) {
-                Some(e) => {
-                    let s = -ks * e.c[0] - kd * e.cdot[0];
-                    e.jac[0][0].map(|j| j * s)
-                }
+                Some(e) => e.terms(ks, kd)[0],
                 // `cache` checked that the constraint has a lane program.
                 None => [F64x4::splat(f64::NAN); 3],
             },
