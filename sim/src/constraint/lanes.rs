@@ -488,7 +488,7 @@ mod tests {
         let got = C::force_lanes(|p| c.parameter(p), ks, kd, &arr(x), &arr(v), t)
             .expect("generated constraints have a force program");
         let params: f64 = c.parameters().iter().map(|p| p.abs()).sum();
-        for i in 0..N {
+        for (i, got) in got.iter().enumerate() {
             let mut want = Vec3::zeros();
             let mut size = 0.0;
             for k in 0..D {
@@ -498,12 +498,12 @@ mod tests {
                 size += parts * e.jac[k][i].amax();
             }
             for a in 0..3 {
-                let err = (got[i][a] - want[a]).abs();
+                let err = (got[a] - want[a]).abs();
                 assert!(
                     err <= 8.0 * f64::EPSILON * size,
                     "{}: T[{i}][{a}] = {} against {} (size {size:e})",
                     C::NAME,
-                    got[i][a],
+                    got[a],
                     want[a]
                 );
             }
@@ -514,17 +514,17 @@ mod tests {
         let le = C::eval_lanes(|p| c.parameter(p), &arr(x), &arr(v), t)
             .expect("generated constraints have a lane program");
         let lanes = le.terms(ks, kd);
-        for i in 0..N {
+        for (i, lane) in lanes.iter().enumerate() {
             let mut want = Vec3::zeros();
             for k in 0..D {
                 let jac = Vec3::from(le.jac[k][i]);
                 want += jac * (-ks * le.c[k] - kd * le.cdot[k]);
             }
             assert!(
-                (0..3).all(|a| lanes[i][a] == want[a]),
+                (0..3).all(|a| lane[a] == want[a]),
                 "{}: LaneEval::terms {:?} against {want:?}",
                 C::NAME,
-                lanes[i]
+                lane
             );
         }
         for (i, m) in C::MIRRORS.iter().enumerate() {
