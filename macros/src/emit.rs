@@ -43,6 +43,8 @@ pub struct Sources {
     pub velocities: bool,
     /// The runtime's fused multiply-add helpers (`krate::constraint::fma`).
     pub fma: TokenStream,
+    /// The runtime's inline elementary functions (`krate::constraint::math`).
+    pub math: TokenStream,
 }
 
 /// The emitted body of one function.
@@ -319,7 +321,10 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
             Node::Acos(a) => method(o(a), "acos", None),
             Node::Atan(a) => method(o(a), "atan", None),
             Node::Abs(a) => method(o(a), "abs", None),
-            Node::Atan2(y, x) => method(o(y), "atan2", Some(o(x))),
+            Node::Atan2(y, x) => {
+                let (math, y, x) = (&src.math, o(y), o(x));
+                quote!(#math::atan2(#y, #x))
+            }
             Node::Powf(a, b) => method(o(a), "powf", Some(o(b))),
             Node::Powi(a, k) => {
                 let x = o(a);
@@ -361,6 +366,7 @@ mod tests {
             params: Vec::new(),
             velocities: false,
             fma: quote!(fma),
+            math: quote!(math),
         }
     }
 

@@ -258,6 +258,7 @@ fn generate(
         params: params.clone(),
         velocities,
         fma: quote!(#krate::constraint::fma),
+        math: quote!(#krate::constraint::math),
     };
     let upper: Vec<Vec<Id>> = d
         .hess

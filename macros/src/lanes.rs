@@ -323,7 +323,7 @@ pub fn emit_lanes(
             Node::Atan(a) => map(a, "atan"),
             Node::Atan2(y, x) => {
                 let (y, x) = (o(y), o(x));
-                quote!(<#l_ty as #lanes>::zip(#y, #x, f64::atan2))
+                quote!(<#l_ty as #lanes>::zip(#y, #x, #krate::constraint::math::atan2))
             }
             Node::Powf(a, b) => {
                 let (a, b) = (o(a), o(b));

@@ -53,7 +53,9 @@
 //! x.ln()           x = 0: −inf, derivative inf; x < 0: NaN
 //! x.asin(), acos   |x| > 1: NaN; |x| = 1: finite value, derivative 1/√(1−x²) = inf
 //! x.tan()          at π/2 + kπ: huge (not exactly inf in f64), derivative 1 + tan² likewise
-//! y.atan2(x)       x = y = 0: value 0 (f64 convention), derivative (x, −y)/(x²+y²) = NaN
+//! y.atan2(x)       x = y = 0: value 0 (f64 convention), derivative (x, −y)/(x²+y²) = NaN;
+//!                  computed inline (`constraint::math::atan2`, within 2 units in the last
+//!                  place of the C library's, with its special values)
 //! x.powf(y)        x < 0: NaN unless y is an integer; x = 0: derivative in y has ln 0 = −inf
 //!                  (a constant exponent has no y-derivative and so no ln)
 //! x.powi(n)        n < 0 at x = 0: inf

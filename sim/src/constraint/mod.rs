@@ -30,6 +30,8 @@
 //! at singular points; see [`Lanes`]).
 
 mod lanes;
+#[doc(hidden)]
+pub mod math;
 mod standard;
 
 #[cfg(target_arch = "x86_64")]
