@@ -161,6 +161,72 @@ fn vecs<const N: usize>(c: &[f64]) -> [Vec3; N] {
     std::array::from_fn(|i| Vec3::new(c[3 * i], c[3 * i + 1], c[3 * i + 2]))
 }
 
+/// The `_into` forms of a generated struct (inherent methods, so a macro
+/// per type) write exactly the by-value results into a caller's buffer,
+/// every number of it: the buffers start as NaN.
+macro_rules! into_forms {
+    ($($ty:ident: $n:literal, $d:literal;)*) => {$(
+        impl IntoForms<$n, $d> for $ty {
+            fn check(&self, x: &[Vec3; $n], t: f64) -> Result<(), TestCaseError> {
+                let nan = Vec3::repeat(f64::NAN);
+                let m = phasespace::sim::Matrix3::repeat(f64::NAN);
+                let mut g = ([f64::NAN; $d], [[nan; $n]; $d]);
+                self.value_gradient_into(x, t, &mut g);
+                let want = self.value_gradient(x, t);
+                let none = None::<std::iter::Empty<&phasespace::sim::Matrix3<f64>>>;
+                prop_assert_eq!(bits(&g.0, &g.1, none.clone()), bits(&want.0, &want.1, none));
+                let mut gh = ([f64::NAN; $d], [[nan; $n]; $d], [[[m; $n]; $n]; $d]);
+                self.value_gradient_hessian_into(x, t, &mut gh);
+                let want = self.value_gradient_hessian(x, t);
+                prop_assert_eq!(
+                    bits(&gh.0, &gh.1, Some(gh.2.iter().flatten().flatten())),
+                    bits(&want.0, &want.1, Some(want.2.iter().flatten().flatten()))
+                );
+                Ok(())
+            }
+        }
+    )*};
+}
+
+trait IntoForms<const N: usize, const D: usize> {
+    fn check(&self, x: &[Vec3; N], t: f64) -> Result<(), TestCaseError>;
+}
+
+into_forms! {
+    Distance: 2, 1;
+    Coincidence: 2, 3;
+    TriangleArea: 3, 1;
+    Angle: 3, 1;
+    TetrahedronVolume: 4, 1;
+    MovingPin: 1, 3;
+}
+
+/// Every number of `C`, `J` (and `H`) as bits, NaN included.
+fn bits<'a, const N: usize, const D: usize>(
+    c: &[f64; D],
+    j: &[[Vec3; N]; D],
+    h: Option<impl Iterator<Item = &'a phasespace::sim::Matrix3<f64>>>,
+) -> Vec<u64> {
+    let mut b: Vec<u64> = c.iter().map(|x| x.to_bits()).collect();
+    b.extend(
+        j.iter()
+            .flatten()
+            .flat_map(|v| v.iter().map(|x| x.to_bits())),
+    );
+    if let Some(h) = h {
+        b.extend(h.flat_map(|m| m.iter().map(|x| x.to_bits())));
+    }
+    b
+}
+
+fn same_into<const N: usize, const D: usize>(
+    c: &impl IntoForms<N, D>,
+    x: &[Vec3; N],
+    t: f64,
+) -> Result<(), TestCaseError> {
+    c.check(x, t)
+}
+
 fn coords(n: usize) -> impl Strategy<Value = (Vec<f64>, Vec<f64>, f64, f64)> {
     (
         prop::collection::vec(-1.0f64..1.0, 3 * n),
@@ -295,6 +361,19 @@ proptest! {
         let x: [Vec3; 2] = vecs(&x);
         prop_assume!(min_pair_distance(&x) > 0.1);
         check(&MixVector { particles: [0, 1] }, x, vecs(&v), t)?;
+    }
+
+    #[test]
+    fn into_forms_write_the_by_value_results((x, _v, t, p) in coords(4)) {
+        let x4: [Vec3; 4] = vecs(&x);
+        let (x2, x3) = ([x4[0], x4[1]], [x4[0], x4[1], x4[2]]);
+        same_into(&Distance { particles: [0, 1], r: p }, &x2, t)?;
+        same_into(&Coincidence { particles: [0, 1] }, &x2, t)?;
+        same_into(&TriangleArea { particles: [0, 1, 2], a0: p }, &x3, t)?;
+        same_into(&Angle { particles: [0, 1, 2], theta0: p }, &x3, t)?;
+        same_into(&TetrahedronVolume { particles: [0, 1, 2, 3], v0: p }, &x4, t)?;
+        let pin = MovingPin { particles: [0], cx: p, cy: 0.5, cz: -0.25, r: 0.75, omega: 3.0 };
+        same_into(&pin, &[x4[0]], t)?;
     }
 
     #[test]

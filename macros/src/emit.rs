@@ -30,8 +30,9 @@
 //! span, so a type error in one points at the user's line.
 
 use crate::ir::{Fused, Graph, Id, Input, Node};
-use proc_macro2::{Ident, Literal, Span, TokenStream};
+use proc_macro2::{Ident, Literal, Span, TokenStream, TokenTree};
 use quote::{format_ident, quote, quote_spanned};
+use std::collections::HashMap;
 
 /// How the emitted function reads its inputs.
 pub struct Sources {
@@ -58,6 +59,43 @@ pub struct Program {
 }
 
 impl Program {
+    /// The `let`s, each statement of `stores` (the node an output reads,
+    /// and the statement writing it) placed right after the `let` of its
+    /// node (stores of constants and of time first). A value-gradient-
+    /// Hessian program's outputs are then written as soon as they are
+    /// computed instead of all staying live to the end, where the last
+    /// statement would write them: fewer registers spilled.
+    pub fn with_stores(&self, stores: Vec<(Id, TokenStream)>) -> Vec<TokenStream> {
+        let mut at: HashMap<String, usize> = HashMap::new();
+        for (k, l) in self.lets.iter().enumerate() {
+            let mut it = l.clone().into_iter();
+            if let (Some(TokenTree::Ident(kw)), Some(TokenTree::Ident(name))) =
+                (it.next(), it.next())
+            {
+                if kw == "let" {
+                    at.insert(name.to_string(), k);
+                }
+            }
+        }
+        let mut after: Vec<Vec<TokenStream>> = vec![Vec::new(); self.lets.len()];
+        let mut first = Vec::new();
+        for (id, stmt) in stores {
+            let k = self.names[id.index()]
+                .as_ref()
+                .and_then(|n| at.get(&n.to_string()));
+            match k {
+                Some(&k) => after[k].push(stmt),
+                None => first.push(stmt),
+            }
+        }
+        let mut out = first;
+        for (l, stores) in self.lets.iter().zip(after) {
+            out.push(l.clone());
+            out.extend(stores);
+        }
+        out
+    }
+
     /// The expression for output node `id`: its local, or a literal.
     pub fn value(&self, id: Id) -> TokenStream {
         if let Some(c) = self.g_consts[id.index()] {

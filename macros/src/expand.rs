@@ -378,7 +378,40 @@ fn generate(
     );
     let (c_h, j_h, h_h) = (c_of(&p_hess), jac_of(&p_hess), hess_of(&p_hess));
 
+    // The `_into` forms write each output as soon as it is computed
+    // (`Program::with_stores`): `out.0[k]`, `out.1[k][i][a]`, and the upper
+    // triangle of `out.2[k][i][j][(a, b)]` with its mirror.
     let out = Ident::new("out", Span::mixed_site());
+    let stores = |p: &Program, hessian: bool| {
+        let mut s: Vec<(Id, TokenStream)> = Vec::new();
+        let mut put = |id: Id, target: TokenStream| {
+            let v = p.value(id);
+            s.push((id, quote!(#target = #v;)));
+        };
+        for (k, &c) in d.c.iter().enumerate() {
+            put(c, quote!(#out.0[#k]));
+        }
+        for (k, row) in d.jac.iter().enumerate() {
+            for (q, &id) in row.iter().enumerate() {
+                let (i, a) = (q / 3, q % 3);
+                put(id, quote!(#out.1[#k][#i][#a]));
+            }
+        }
+        if hessian {
+            for (k, h) in d.hess.iter().enumerate() {
+                for (p_, row) in h.iter().enumerate() {
+                    for (q, &id) in row.iter().enumerate() {
+                        let (i, a, j, b) = (p_ / 3, p_ % 3, q / 3, q % 3);
+                        put(id, quote!(#out.2[#k][#i][#j][(#a, #b)]));
+                    }
+                }
+            }
+        }
+        s
+    };
+    let lg_into = p_grad.with_stores(stores(&p_grad, false));
+    let lh_into = p_hess.with_stores(stores(&p_hess, true));
+
     let (c_s, j_s, d_s, h_s, dd_s) = (
         c_of(&p_second),
         jac_of(&p_second),
@@ -494,8 +527,7 @@ fn generate(
                 #t: f64,
                 #out: &mut ([f64; #dim], [[#krate::Vec3; #n]; #dim]),
             ) {
-                #(#lg)*
-                *#out = (#c_g, #j_g);
+                #(#lg_into)*
             }
 
             /// [`value_gradient_hessian`](Self::value_gradient_hessian)
@@ -508,8 +540,7 @@ fn generate(
                 #t: f64,
                 #out: &mut ([f64; #dim], [[#krate::Vec3; #n]; #dim], [[[#krate::Matrix3<f64>; #n]; #n]; #dim]),
             ) {
-                #(#lh)*
-                *#out = (#c_h, #j_h, #h_h);
+                #(#lh_into)*
             }
         }
 
