@@ -323,7 +323,7 @@ pub fn emit_lanes(
             Node::Atan(a) => map(a, "atan"),
             Node::Atan2(y, x) => {
                 let (y, x) = (o(y), o(x));
-                quote!(<#l_ty as #lanes>::zip(#y, #x, #krate::constraint::math::atan2))
+                quote!(#krate::constraint::math::atan2_lanes::<#l_ty>(#y, #x))
             }
             Node::Powf(a, b) => {
                 let (a, b) = (o(a), o(b));

@@ -104,6 +104,12 @@ pub trait Lanes:
     fn sqrt_rsqrt(self) -> (Self, Self);
     /// `|x|`.
     fn abs(self) -> Self;
+    /// `|x|` with the sign bit of `sign` ([`f64::copysign`], signed zeros
+    /// and NaN included). The default goes lane by lane.
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        self.zip(sign, f64::copysign)
+    }
     /// `f` on every lane (the transcendental functions).
     fn map(self, f: impl Fn(f64) -> f64) -> Self;
     /// `f` on every pair of lanes.
@@ -152,6 +158,10 @@ impl Lanes for f64 {
     #[inline(always)]
     fn abs(self) -> Self {
         f64::abs(self)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        f64::copysign(self, sign)
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
@@ -357,6 +367,19 @@ mod avx512 {
             F64x8(unsafe {
                 _mm512_castsi512_pd(_mm512_and_si512(
                     _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MAX),
+                ))
+            })
+        }
+        #[inline(always)]
+        fn copysign(self, sign: Self) -> Self {
+            // SAFETY: as above. The magnitude bits of `self`, the sign bit
+            // of `sign` (a bitwise select: imm 0xE4 is `(a & c) | (b & !c)`
+            // with `c` the magnitude mask).
+            F64x8(unsafe {
+                _mm512_castsi512_pd(_mm512_ternarylogic_epi64::<0xE4>(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_castpd_si512(sign.0),
                     _mm512_set1_epi64(i64::MAX),
                 ))
             })

@@ -47,6 +47,7 @@
 //! and NaN in either argument gives NaN.
 
 use super::fma::{mul_add, neg_mul_add};
+use super::{Cmp, Lanes};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
 /// `P(s)`, `atan t = t + t³ P(t²)` for `|t| ≤ tan(π/16)`.
@@ -144,10 +145,60 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     (hi + (lo + signed)).copysign(y)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// [`atan2`] lane by lane, with the same arithmetic on every lane: for the
+/// lane programs ([`Lanes`]), whose `mul_add` fuses or not as the type
+/// does (`f64` and the AVX-512 lanes round twice, like the scalar function
+/// without FMA; the AVX2 lanes fuse, like it with FMA), so the accuracy
+/// and the special values are those of [`atan2`]. The table lookups become
+/// selects on the lanes' comparisons.
+#[inline(always)]
+pub fn atan2_lanes<L: Lanes>(y: L, x: L) -> L {
+    let s = L::splat;
+    let (ax, ay) = (x.abs(), y.abs());
+    let n = L::select(Cmp::Gt, ay, ax, ax, ay);
+    let d = L::select(Cmp::Gt, ay, ax, ay, ax);
+    let (b0, b1) = (s(BOUND[0]) * d, s(BOUND[1]) * d);
+    // Where n > b0 (k ≥ 1): the centre, and t's numerator and denominator.
+    let c = L::select(Cmp::Gt, n, b1, s(CENTRE[2]), s(CENTRE[1]));
+    let num = L::select(Cmp::Gt, n, b0, c.neg_mul_add(d, n), n);
+    let den = L::select(Cmp::Gt, n, b0, c.mul_add(n, d), d);
+    let t = L::select(Cmp::Eq, n, d, s(0.0), num / den);
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let p01 = s(P[1]).mul_add(t2, s(P[0]));
+    let p23 = s(P[3]).mul_add(t2, s(P[2]));
+    let p45 = s(P[5]).mul_add(t2, s(P[4]));
+    let p03 = p23.mul_add(t4, p01);
+    let p46 = s(P[6]).mul_add(t4, p45);
+    let p = p46.mul_add(t4 * t4, p03);
+    let atan_t = (t * t2).mul_add(p, t);
+    // OFFSET[q][k]: q from the swap and the sign bit of x, k from the
+    // bounds (3 where n = d ≠ 0, 0 where n = d = 0).
+    let sign_x = s(1.0).copysign(x);
+    let offset = |part: fn(&(f64, f64)) -> f64| {
+        let by_k = |k: usize| {
+            let q = |q: usize| s(part(&OFFSET[q][k]));
+            let positive = L::select(Cmp::Gt, ay, ax, q(1), q(0));
+            let negative_x = L::select(Cmp::Gt, ay, ax, q(3), q(2));
+            L::select(Cmp::Lt, sign_x, s(0.0), negative_x, positive)
+        };
+        let above = L::select(Cmp::Gt, n, b1, by_k(2), by_k(1));
+        let k = L::select(Cmp::Gt, n, b0, above, by_k(0));
+        let same = L::select(Cmp::Eq, n, s(0.0), by_k(0), by_k(3));
+        L::select(Cmp::Eq, n, d, same, k)
+    };
+    let (hi, lo) = (offset(|o| o.0), offset(|o| o.1));
+    // σ = −1 for q = 1, 2: swapped with x positive, or not with x
+    // negative (a product of ±1, exact).
+    let sigma = L::select(Cmp::Gt, ay, ax, s(-1.0), s(1.0)) * sign_x;
+    let signed = sigma * atan_t;
+    (hi + (lo + signed)).copysign(y)
+}
 
+/// The checks of an `atan2` implementation against the C library's, for
+/// this module's tests and the vector lanes' (`force::energy::avx2`).
+#[cfg(test)]
+pub(crate) mod check {
     /// `|a − b|` in units in the last place of `b`.
     fn ulps(a: f64, b: f64) -> f64 {
         if a == b || (a.is_nan() && b.is_nan()) {
@@ -167,13 +218,14 @@ mod tests {
         }
     }
 
-    #[test]
-    fn atan2_is_within_two_units_of_libm() {
+    /// `cases` arguments of every size and direction: within 2 units of
+    /// libm, and mostly exact (a sign or offset error would show there
+    /// first). Returns how many differ, and how many by two units.
+    pub(crate) fn random(atan2: impl Fn(f64, f64) -> f64, cases: usize) -> (usize, usize) {
         let mut r = rng(0x9E37_79B9_7F4A_7C15);
         let mut unit = move || (r() >> 11) as f64 / (1u64 << 53) as f64;
         let mut r2 = rng(0x1234_5678_9ABC_DEF1);
         let (mut worst, mut off_by_one, mut off_by_two) = (0.0f64, 0, 0);
-        let cases = 3_000_000;
         for i in 0..cases {
             let (y, x) = match i % 3 {
                 // The unit square.
@@ -198,18 +250,16 @@ mod tests {
             off_by_one += usize::from(e > 0.0);
             off_by_two += usize::from(e > 1.0);
         }
-        eprintln!("worst {worst} units; of {cases}, {off_by_one} differ, {off_by_two} by more than one unit");
         assert!(worst <= 2.0, "worst {worst} units");
-        // Mostly exact: a sign or offset error would show here first.
         assert!(off_by_one < cases / 10, "{off_by_one} of {cases} differ");
+        (off_by_one, off_by_two)
     }
 
-    #[test]
-    fn atan2_near_the_centres_bounds_and_axes() {
-        // Both sides of every bound between centres, of a = 1 and of the
-        // diagonal swap, in every quadrant.
+    /// Both sides of every bound between centres, of `a = 1` and of the
+    /// diagonal swap, in every quadrant: within 2 units.
+    pub(crate) fn bounds(atan2: impl Fn(f64, f64) -> f64) {
         let mut worst = 0.0f64;
-        for &a in &[BOUND[0], BOUND[1], 1.0, 1e-300, 1e-8] {
+        for &a in &[super::BOUND[0], super::BOUND[1], 1.0, 1e-300, 1e-8] {
             let mut v = a;
             for _ in 0..200 {
                 for (sy, sx) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
@@ -229,8 +279,10 @@ mod tests {
         assert!(worst <= 2.0, "worst {worst} units");
     }
 
-    #[test]
-    fn atan2_special_values_are_the_c_librarys() {
+    /// Zeros, subnormals, extremes, infinities and NaN in both arguments:
+    /// within 2 units, and bit for bit where libm gives a signed zero or
+    /// one of the exact constants (an infinite or zero argument).
+    pub(crate) fn special(atan2: impl Fn(f64, f64) -> f64) {
         let values = [
             0.0,
             -0.0,
@@ -253,12 +305,52 @@ mod tests {
                     same || ulps(ours, libm) <= 2.0,
                     "atan2({y:e}, {x:e}) = {ours:e}, libm {libm:e}"
                 );
-                // Signed zeros and the exact constants (±π, ±π/2, ±π/4,
-                // ±3π/4) come out bit for bit.
                 if libm == 0.0 || libm.is_infinite() || x.is_infinite() || x == 0.0 || y == 0.0 {
                     assert!(same, "atan2({y:e}, {x:e}) = {ours:e}, libm {libm:e}");
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atan2_is_within_two_units_of_libm() {
+        let (differ, by_two) = check::random(atan2, 3_000_000);
+        eprintln!("of 3e6: {differ} differ, {by_two} by two units");
+    }
+
+    #[test]
+    fn atan2_near_the_centres_bounds_and_axes() {
+        check::bounds(atan2);
+    }
+
+    #[test]
+    fn atan2_special_values_are_the_c_librarys() {
+        check::special(atan2);
+    }
+
+    /// The `f64` lanes: `mul_add` rounds twice, as the scalar function
+    /// without FMA, so within the same bounds (and the same bits in a build
+    /// without FMA).
+    #[test]
+    fn atan2_lanes_on_f64_is_within_two_units_of_libm() {
+        let lane = |y: f64, x: f64| atan2_lanes::<f64>(y, x);
+        check::random(lane, 300_000);
+        check::bounds(lane);
+        check::special(lane);
+        if !cfg!(target_feature = "fma") {
+            check::random(
+                |y, x| {
+                    let (a, b) = (lane(y, x), atan2(y, x));
+                    assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()));
+                    a
+                },
+                300_000,
+            );
         }
     }
 }

@@ -252,6 +252,18 @@ impl Lanes for F64x4 {
         F64x4(unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0) })
     }
     #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        // SAFETY: as above. The magnitude bits of `self`, the sign bit of
+        // `sign`.
+        unsafe {
+            let bit = _mm256_set1_pd(-0.0);
+            F64x4(_mm256_or_pd(
+                _mm256_andnot_pd(bit, self.0),
+                _mm256_and_pd(bit, sign.0),
+            ))
+        }
+    }
+    #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
         // SAFETY: as above.
         unsafe { F64x4::from_array(self.to_array().map(f)) }
@@ -924,6 +936,53 @@ mod tests {
     /// multiply-adds), a chunk
     /// inside it (extreme but regular lengths, both ends of the range) the
     /// same numbers to rounding.
+    /// The lane `atan2` on four lanes: each lane the bits of the fused
+    /// scalar lane (`Fused`, the AVX2 lanes' arithmetic on one number),
+    /// which is within 2 units of libm with its special values; the lanes
+    /// of one register take different paths (centres, quadrants, zeros).
+    #[test]
+    fn atan2_lanes_are_the_fused_scalar_lanes() {
+        use crate::constraint::math::{atan2_lanes, check};
+        let fused = |y: f64, x: f64| atan2_lanes(Fused(y), Fused(x)).0;
+        check::random(fused, 300_000);
+        check::bounds(fused);
+        check::special(fused);
+        if !available() {
+            return;
+        }
+        // Lane i of a register holds argument k + i: the neighbours of a
+        // register come from other sizes, directions and special values.
+        let lanes = |y: f64, x: f64| {
+            let rot = |v: f64, i: usize| match i % 4 {
+                0 => v,
+                1 => -v * 0.75,
+                2 => 1.0 / v,
+                _ => v * 1e-3 + 0.5,
+            };
+            // Lane 0 is (y, x); the others pair different variations.
+            let (yi, xi) = (|i: usize| rot(y, i), |i: usize| rot(x, [0, 2, 3, 1][i]));
+            // SAFETY: AVX2 (checked above).
+            let (ys, xs) = unsafe {
+                (
+                    F64x4::from_array(std::array::from_fn(yi)),
+                    F64x4::from_array(std::array::from_fn(xi)),
+                )
+            };
+            let got = atan2_lanes(ys, xs).to_array();
+            for (i, g) in got.iter().enumerate() {
+                let want = fused(yi(i), xi(i));
+                assert!(
+                    g.to_bits() == want.to_bits() || (g.is_nan() && want.is_nan()),
+                    "lane {i}: {g:e} against {want:e}"
+                );
+            }
+            got[0]
+        };
+        check::random(lanes, 300_000);
+        check::bounds(lanes);
+        check::special(lanes);
+    }
+
     #[test]
     fn singular_and_extreme_lanes_match_the_scalar_program() {
         assert_eq!((RSQRT_MIN, RSQRT_MAX), (2f64.powi(-1000), 2f64.powi(1000)));
