@@ -7,7 +7,16 @@
 //! C library. In a fused value-gradient-Hessian program the call would make
 //! every live register be saved around it and its branches would not
 //! overlap with the rest of the program; inline, its thirty-odd operations
-//! run beside the derivatives, which do not need it.
+//! run beside the derivatives, which do not need it. The lane programs
+//! call [`atan2_lanes`], the same arithmetic on whole registers (its table
+//! lookups as selects), instead of one scalar call per lane.
+//!
+//! Measured on the 2-core Zen 3 VM (`target-cpu=native`): 7 ns per call
+//! in a loop of independent calls against the C library's 18 (about 22
+//! against 27 when each call waits for the last); a `dihedral`
+//! value-gradient-Hessian went from 1.39× to 1.8× the speed of the best of
+//! SymPy's and CasADi's generated C, and a chain of angle energy forces
+//! from 33 to 15 ns per force.
 //!
 //! ```text
 //! n = min(|x|, |y|),  d = max(|x|, |y|),  a = n/d ∈ [0, 1]
