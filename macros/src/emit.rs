@@ -30,9 +30,8 @@
 //! span, so a type error in one points at the user's line.
 
 use crate::ir::{Fused, Graph, Id, Input, Node};
-use proc_macro2::{Ident, Literal, Span, TokenStream, TokenTree};
+use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote, quote_spanned};
-use std::collections::HashMap;
 
 /// How the emitted function reads its inputs.
 pub struct Sources {
@@ -55,6 +54,9 @@ pub struct Program {
     /// The number of arithmetic operations (one per `let` of an operation).
     pub ops: usize,
     names: Vec<Option<TokenStream>>,
+    /// The `let` after which each node's value exists (none for constants
+    /// and the time argument).
+    defined: Vec<Option<usize>>,
     g_consts: Vec<Option<f64>>,
 }
 
@@ -66,25 +68,11 @@ impl Program {
     /// computed instead of all staying live to the end, where the last
     /// statement would write them: fewer registers spilled.
     pub fn with_stores(&self, stores: Vec<(Id, TokenStream)>) -> Vec<TokenStream> {
-        let mut at: HashMap<String, usize> = HashMap::new();
-        for (k, l) in self.lets.iter().enumerate() {
-            let mut it = l.clone().into_iter();
-            if let (Some(TokenTree::Ident(kw)), Some(TokenTree::Ident(name))) =
-                (it.next(), it.next())
-            {
-                if kw == "let" {
-                    at.insert(name.to_string(), k);
-                }
-            }
-        }
         let mut after: Vec<Vec<TokenStream>> = vec![Vec::new(); self.lets.len()];
         let mut first = Vec::new();
         for (id, stmt) in stores {
-            let k = self.names[id.index()]
-                .as_ref()
-                .and_then(|n| at.get(&n.to_string()));
-            match k {
-                Some(&k) => after[k].push(stmt),
+            match self.defined[id.index()] {
+                Some(k) => after[k].push(stmt),
                 None => first.push(stmt),
             }
         }
@@ -152,6 +140,8 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
     }
     let consts: Vec<Option<f64>> = (0..nodes.len()).map(|i| g.as_const(g.node_id(i))).collect();
     let mut names: Vec<Option<TokenStream>> = vec![None; nodes.len()];
+    // defined[i]: the `let` after which node i's value exists.
+    let mut defined: Vec<Option<usize>> = vec![None; nodes.len()];
     let mut lets = Vec::new();
     let mut ops = 0;
     // Nodes folded into their users: 1/b into a/b (its single user), −b
@@ -242,6 +232,7 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
                 let x = Ident::new("x", Span::mixed_site());
                 lets.push(quote!(let #id: f64 = #x[#particle][#axis];));
                 names[i] = Some(quote!(#id));
+                defined[i] = Some(lets.len() - 1);
                 continue;
             }
             Node::Input(Input::Vel { particle, axis }) => {
@@ -255,6 +246,7 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
                 assert!(src.velocities, "velocities are read only where they exist");
                 lets.push(quote!(let #id: f64 = #v[#particle][#axis];));
                 names[i] = Some(quote!(#id));
+                defined[i] = Some(lets.len() - 1);
                 continue;
             }
             Node::Input(Input::Param(k)) => {
@@ -262,6 +254,7 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
                 let id = format_ident!("p_{}", field, span = Span::mixed_site());
                 lets.push(quote!(let #id: f64 = self.#field;));
                 names[i] = Some(quote!(#id));
+                defined[i] = Some(lets.len() - 1);
                 continue;
             }
             Node::Input(Input::Time) => {
@@ -275,6 +268,7 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
                 let path = &e.path;
                 lets.push(quote_spanned!(proc_macro2::Span::call_site()=> let #id: f64 = #path;));
                 names[i] = Some(quote!(#id));
+                defined[i] = Some(lets.len() - 1);
                 continue;
             }
             _ if folded[i] || names[i].is_some() => continue,
@@ -288,6 +282,8 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
             ops += 2;
             names[m.index()] = Some(quote!(#m_name));
             names[i] = Some(quote!(#name));
+            defined[m.index()] = Some(lets.len() - 2);
+            defined[i] = Some(lets.len() - 1);
             continue;
         }
         let o = |id: Id| operand(&names, id);
@@ -377,11 +373,13 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
         lets.push(quote!(let #name: f64 = #expr;));
         ops += 1;
         names[i] = Some(quote!(#name));
+        defined[i] = Some(lets.len() - 1);
     }
     Program {
         lets,
         ops,
         names,
+        defined,
         g_consts: consts,
     }
 }

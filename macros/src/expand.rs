@@ -379,8 +379,9 @@ fn generate(
     let (c_h, j_h, h_h) = (c_of(&p_hess), jac_of(&p_hess), hess_of(&p_hess));
 
     // The `_into` forms write each output as soon as it is computed
-    // (`Program::with_stores`): `out.0[k]`, `out.1[k][i][a]`, and the upper
-    // triangle of `out.2[k][i][j][(a, b)]` with its mirror.
+    // (`Program::with_stores`): `out.0[k]`, `out.1[k][i][a]` and every
+    // `out.2[k][i][j][(a, b)]` (a symmetric pair is one value, written to
+    // both places).
     let out = Ident::new("out", Span::mixed_site());
     let stores = |p: &Program, hessian: bool| {
         let mut s: Vec<(Id, TokenStream)> = Vec::new();
