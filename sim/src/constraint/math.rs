@@ -44,7 +44,7 @@
 //! `hi + lo`, so the result is `hi + (lo ± atan t)` rounded once.
 //!
 //! **Accuracy.** Within 2 units in the last place of the C library's
-//! `atan2` (itself within one of the exact value). The test
+//! `atan2` (the reference of the tests; glibc's). The test
 //! `atan2_is_within_two_units_of_libm` checks 3·10⁶ arguments of every
 //! size and direction: with fused multiply-adds (`-C target-cpu=native`)
 //! 4.3 % of them differ, 9 of them by two units; without, 7.5 % and 649.
