@@ -191,9 +191,10 @@ pub fn atan2_lanes<L: Lanes>(y: L, x: L) -> L {
             let negative_x = L::select(Cmp::Gt, ay, ax, q(3), q(2));
             L::select(Cmp::Lt, sign_x, s(0.0), negative_x, positive)
         };
+        let k0 = by_k(0);
         let above = L::select(Cmp::Gt, n, b1, by_k(2), by_k(1));
-        let k = L::select(Cmp::Gt, n, b0, above, by_k(0));
-        let same = L::select(Cmp::Eq, n, s(0.0), by_k(0), by_k(3));
+        let k = L::select(Cmp::Gt, n, b0, above, k0);
+        let same = L::select(Cmp::Eq, n, s(0.0), k0, by_k(3));
         L::select(Cmp::Eq, n, d, same, k)
     };
     let (hi, lo) = (offset(|o| o.0), offset(|o| o.1));
