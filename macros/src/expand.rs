@@ -63,6 +63,7 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
     match (cx.check(), c) {
         (Ok(()), Some(c)) => {
             let derived = derive(&mut g, &c, sig.positions.len(), sig.time.is_some());
+            let derived = factor::first_order(&mut g, derived);
             let derived = reassoc::second_order(&mut g, derived);
             let mirrors = mirror_slots(&g, &derived, shape.n);
             let n_params = sig.params.len();

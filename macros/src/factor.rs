@@ -23,14 +23,42 @@
 //! keeps every singular point: `f · Σ g_k` is NaN where `f` is infinite and
 //! the `f g_k` summed to NaN, as before.
 //!
-//! Only the value program (`C` alone) uses it, and only where it costs
-//! less ([`crate::force::cost`]: operations, then the longest dependence
-//! chain). The derivatives are taken of the function as written, so `J`,
-//! `Ċ` and `H` (and the first-order outputs every other generated function
-//! shares) are unchanged.
+//! The value program (`C` alone) uses it where it costs less
+//! ([`crate::force::cost`]: operations, then the longest dependence
+//! chain); its derivatives are taken of the function as written.
+//!
+//! # The first-order outputs
+//!
+//! The chain rule leaves the same late factor in every term of a gradient
+//! entry. For a triangle's area `C = |n|/2 − A₀`, `n = e₁ × e₂`, with
+//! `w = 1/(2|n|)` (after a square root and a division):
+//!
+//! ```text
+//! ∂C/∂b_x = e₂_y (n_z w) − e₂_z (n_y w)      ∂C/∂a_x = −(∂C/∂b_x + ∂C/∂c_x)
+//! ```
+//!
+//! Every product waits for `w`, and the `a` entries wait for the `b` and
+//! `c` ones. Taken out, `∂C/∂b_x = w (e₂_y n_z − e₂_z n_y)` and
+//! `∂C/∂a_x = w · (−(u_b + u_c))`: the sums are formed while the root and
+//! the division run, and one product per entry is left after them.
+//! [`first_order`] does this for `J` and `Ċ`. Sums are not flattened
+//! through another entry (`∂C/∂a_x` sums the rewritten `b` and `c` entries
+//! as terms, so their inner sums stay shared) nor through a node that
+//! several others use (its terms would be computed twice).
+//!
+//! It can cost operations: the area's `value_gradient` emits 45 instead of
+//! 39. So it is kept only where the model says that a stream of
+//! independent evaluations finishes clearly sooner, by 15 % or more:
+//! operations times the longest chain, the time per evaluation of a core
+//! whose reorder window holds a fixed number of operations. Measured, best
+//! of SymPy and CasADi over ours (interleaved runs): area `value_gradient`
+//! 0.98–1.00 before, 1.28–1.30 after. Every generated function, the force
+//! programs included, shares the rewritten `J` and `Ċ`, so they keep
+//! agreeing with each other bit for bit.
 
+use crate::derive::Derived;
 use crate::ir::{Graph, Id, Node};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 /// Most factors a term is split into.
 const MAX_FACTORS: usize = 8;
@@ -39,7 +67,11 @@ const MAX_FACTORS: usize = 8;
 /// cheaper; `roots` themselves otherwise.
 pub fn value_roots(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
     let mut memo = HashMap::new();
-    let factored: Vec<Id> = roots.iter().map(|&r| rewrite(g, r, &mut memo)).collect();
+    let none = HashSet::new();
+    let factored: Vec<Id> = roots
+        .iter()
+        .map(|&r| rewrite(g, r, &none, &mut memo))
+        .collect();
     if crate::force::cost(g, &factored) < crate::force::cost(g, roots) {
         factored
     } else {
@@ -47,22 +79,73 @@ pub fn value_roots(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
     }
 }
 
-/// `id` rewritten (memoised per node).
-fn rewrite(g: &mut Graph, id: Id, memo: &mut HashMap<Id, Id>) -> Id {
+/// `J` and `Ċ` of `d` with the factors common to their sums taken out (see
+/// the module docs), when the model says that a stream of evaluations of
+/// `C`, `J` and `Ċ` finishes sooner; `d` itself otherwise. The second
+/// derivatives are left as they are.
+pub fn first_order(g: &mut Graph, mut d: Derived) -> Derived {
+    let entries: Vec<Id> = d.jac.iter().flatten().chain(&d.cdot).copied().collect();
+    // Sums are not flattened through other outputs, nor through nodes that
+    // several live nodes use (that would compute their terms twice).
+    let mut stops: HashSet<Id> = entries.iter().copied().collect();
+    let roots: Vec<Id> = d.c.iter().chain(&entries).copied().collect();
+    let live = g.live(&roots);
+    let mut users = vec![0u32; g.nodes().len()];
+    for (i, n) in g.nodes().iter().enumerate() {
+        if live[i] {
+            for c in n.children() {
+                users[c.index()] += 1;
+            }
+        }
+    }
+    stops.extend(
+        (0..g.nodes().len())
+            .filter(|&i| users[i] > 1)
+            .map(|i| g.node_id(i)),
+    );
+    let mut memo = HashMap::new();
+    let new: Vec<Id> = entries
+        .iter()
+        .map(|&r| rewrite(g, r, &stops, &mut memo))
+        .collect();
+    let with = |rest: &[Id]| -> Vec<Id> { d.c.iter().chain(rest).copied().collect() };
+    // Operations times the longest chain (see the module docs).
+    let stream = |(ops, chain): (usize, u32)| ops as u64 * u64::from(chain);
+    let (before, after) = (
+        stream(crate::force::cost(g, &with(&entries))),
+        stream(crate::force::cost(g, &with(&new))),
+    );
+    // The model is rough: a predicted gain of a few per cent is inside its
+    // error (the dihedral angle's J, predicted 9 % sooner, measured 7 %
+    // slower), so only a clear one is taken.
+    if after * 100 > before * 85 {
+        return d;
+    }
+    let mut new = new.into_iter();
+    for id in d.jac.iter_mut().flatten().chain(d.cdot.iter_mut()) {
+        *id = new.next().expect("one rewritten node per entry");
+    }
+    d
+}
+
+/// `id` rewritten (memoised per node); sums are not flattened through the
+/// nodes of `stops` (other outputs), which stay terms of their own.
+fn rewrite(g: &mut Graph, id: Id, stops: &HashSet<Id>, memo: &mut HashMap<Id, Id>) -> Id {
     if let Some(&r) = memo.get(&id) {
         return r;
     }
     let node = g.node(id).clone();
     let r = match node {
         Node::Const(_) | Node::Input(_) | Node::Extern(_) => id,
-        Node::Add(..) => {
+        Node::Add(a, b) => {
             let mut written = Vec::new();
-            sum_terms(g, id, false, &mut written);
+            sum_terms(g, a, false, stops, &mut written);
+            sum_terms(g, b, false, stops, &mut written);
             let terms: Vec<(bool, Id)> = written
                 .iter()
-                .map(|&(neg, t)| (neg, rewrite(g, t, memo)))
+                .map(|&(neg, t)| (neg, rewrite(g, t, stops, memo)))
                 .collect();
-            match factored_sum(g, &terms) {
+            match factored_sum(g, &terms, !stops.is_empty()) {
                 Some(r) => r,
                 // Nothing to take out and no term changed: the sum as it
                 // was (its order of additions too).
@@ -72,7 +155,10 @@ fn rewrite(g: &mut Graph, id: Id, memo: &mut HashMap<Id, Id>) -> Id {
         }
         other => {
             let children = other.children();
-            let new: Vec<Id> = children.iter().map(|&c| rewrite(g, c, memo)).collect();
+            let new: Vec<Id> = children
+                .iter()
+                .map(|&c| rewrite(g, c, stops, memo))
+                .collect();
             if new == children {
                 id
             } else {
@@ -84,14 +170,16 @@ fn rewrite(g: &mut Graph, id: Id, memo: &mut HashMap<Id, Id>) -> Id {
     r
 }
 
-/// The signed terms of the sum `id` (through additions and negations).
-fn sum_terms(g: &Graph, id: Id, neg: bool, out: &mut Vec<(bool, Id)>) {
+/// The signed terms of the sum `id` (through additions and negations, not
+/// through `stops`).
+fn sum_terms(g: &Graph, id: Id, neg: bool, stops: &HashSet<Id>, out: &mut Vec<(bool, Id)>) {
     match *g.node(id) {
+        _ if stops.contains(&id) => out.push((neg, id)),
         Node::Add(a, b) => {
-            sum_terms(g, a, neg, out);
-            sum_terms(g, b, neg, out);
+            sum_terms(g, a, neg, stops, out);
+            sum_terms(g, b, neg, stops, out);
         }
-        Node::Neg(a) if matches!(g.node(a), Node::Add(..)) => sum_terms(g, a, !neg, out),
+        Node::Neg(a) if matches!(g.node(a), Node::Add(..)) => sum_terms(g, a, !neg, stops, out),
         _ => out.push((neg, id)),
     }
 }
@@ -117,36 +205,57 @@ fn product_factors(g: &Graph, id: Id) -> Option<(bool, Vec<Id>)> {
 }
 
 /// `Σ ±t` with the factors every term shares taken out; `None` when they
-/// share none.
-fn factored_sum(g: &mut Graph, terms: &[(bool, Id)]) -> Option<Id> {
+/// share none but constants.
+///
+/// For the value program (`!gather`) one factor at a time, not a constant,
+/// the rest factored again: `f₁ (f₂ Σ …)`. For the first-order outputs
+/// (`gather`) every shared factor at once, constants with them, as one
+/// product in a fixed order (so that the entries that share it share the
+/// node): `(½ w) Σ …` rather than `w Σ ½ …`.
+fn factored_sum(g: &mut Graph, terms: &[(bool, Id)], gather: bool) -> Option<Id> {
     let split: Option<Vec<(bool, Vec<Id>)>> = terms
         .iter()
         .map(|&(neg, t)| product_factors(g, t).map(|(n, f)| (neg != n, f)))
         .collect();
-    let common = split.as_ref().filter(|s| s.len() >= 2).and_then(|split| {
-        split[0]
-            .1
-            .iter()
-            .copied()
-            .find(|&f| g.as_const(f).is_none() && split.iter().all(|(_, fs)| fs.contains(&f)))
-    });
-    let (Some(f), Some(split)) = (common, split) else {
-        return None;
-    };
-    let rest: Vec<(bool, Id)> = split
-        .into_iter()
-        .map(|(neg, mut fs)| {
+    let mut split = split.filter(|s| s.len() >= 2)?;
+    let mut common = Vec::new();
+    while let Some(f) = split[0].1.iter().copied().find(|&f| {
+        (gather || g.as_const(f).is_none()) && split.iter().all(|(_, fs)| fs.contains(&f))
+    }) {
+        for (_, fs) in &mut split {
             let at = fs.iter().position(|&x| x == f).expect("a common factor");
             fs.remove(at);
-            let mut p = g.constant(1.0);
-            for (k, x) in fs.into_iter().enumerate() {
-                p = if k == 0 { x } else { g.mul(p, x) };
-            }
-            (neg, p)
-        })
+        }
+        common.push(f);
+        if !gather {
+            break;
+        }
+    }
+    if common.iter().all(|&f| g.as_const(f).is_some()) {
+        return None;
+    }
+    let rest: Vec<(bool, Id)> = split
+        .into_iter()
+        .map(|(neg, fs)| (neg, product(g, &fs)))
         .collect();
-    let inner = factored_sum(g, &rest).unwrap_or_else(|| plain_sum(g, &rest));
-    Some(g.mul(f, inner))
+    if gather {
+        common.sort();
+        let f = product(g, &common);
+        let inner = plain_sum(g, &rest);
+        Some(g.mul(f, inner))
+    } else {
+        let inner = factored_sum(g, &rest, false).unwrap_or_else(|| plain_sum(g, &rest));
+        Some(g.mul(common[0], inner))
+    }
+}
+
+/// `Π f` as written (1 for none).
+fn product(g: &mut Graph, factors: &[Id]) -> Id {
+    let mut p = g.constant(1.0);
+    for (k, &x) in factors.iter().enumerate() {
+        p = if k == 0 { x } else { g.mul(p, x) };
+    }
+    p
 }
 
 /// `Σ ±t` as written.
@@ -189,7 +298,81 @@ fn rebuild(g: &mut Graph, node: &Node, new: &[Id]) -> Id {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ctxt::Ctxt;
     use crate::ir::Input;
+    use crate::{derive, parse, signature};
+
+    /// The graph and first-order outputs of a behaviour function, before
+    /// [`first_order`].
+    fn derived(item: syn::ItemFn) -> (Graph, Derived) {
+        let cx = Ctxt::new();
+        let sig = signature::parse(&cx, &item);
+        let mut g = Graph::new();
+        let c = parse::lower(&cx, &mut g, &sig, &item.block).expect("lowers");
+        cx.check().expect("no errors");
+        let d = derive::derive(&mut g, &c, sig.positions.len(), false);
+        (g, d)
+    }
+
+    /// Whether a square root or a division is under `id`.
+    fn slow(g: &Graph, id: Id) -> bool {
+        let shown = g.show(id);
+        shown.contains("(sqrt ") || shown.contains("(/ ")
+    }
+
+    #[test]
+    fn the_area_gradient_leaves_one_product_after_the_root() {
+        let (mut g, d) = derived(syn::parse_quote! {
+            fn area(a: Vec3, b: Vec3, c: Vec3, a0: f64) -> f64 {
+                0.5 * (b - a).cross(&(c - a)).norm() - a0
+            }
+        });
+        let roots = |d: &Derived| -> Vec<Id> {
+            d.c.iter().chain(d.jac.iter().flatten()).copied().collect()
+        };
+        let before = crate::force::cost(&g, &roots(&d));
+        let d = first_order(&mut g, d);
+        let after = crate::force::cost(&g, &roots(&d));
+        // Two dependent operations (a product and a fused one) fewer.
+        assert!(
+            after.1 + 8 <= before.1,
+            "a shorter chain: {before:?} -> {after:?}"
+        );
+        // Every entry (under its sign) is (½ · 1/|n|) times a sum of
+        // products that needs neither the root nor the division.
+        let mut late = None;
+        for &j in d.jac.iter().flatten() {
+            let j = match *g.node(j) {
+                Node::Neg(a) => a,
+                _ => j,
+            };
+            let Node::Mul(f, sum) = *g.node(j) else {
+                panic!("not a product: {}", g.show(j))
+            };
+            assert!(slow(&g, f) && !slow(&g, sum), "{}", g.show(j));
+            assert_eq!(*late.get_or_insert(f), f, "one shared factor");
+        }
+    }
+
+    #[test]
+    fn a_gain_inside_the_model_error_is_not_taken() {
+        // The dihedral angle's J: the model predicts too little to act on
+        // (see first_order), so every entry stays the node it was.
+        let (mut g, d) = derived(syn::parse_quote! {
+            fn dihedral(a: Vec3, b: Vec3, c: Vec3, d: Vec3, theta0: f64) -> f64 {
+                let b1 = b - a;
+                let b2 = c - b;
+                let b3 = d - c;
+                let n1 = b1.cross(&b2);
+                let n2 = b2.cross(&b3);
+                let m1 = n1.cross(&(b2 / b2.norm()));
+                m1.dot(&n2).atan2(n1.dot(&n2)) - theta0
+            }
+        });
+        let (jac, cdot) = (d.jac.clone(), d.cdot.clone());
+        let d = first_order(&mut g, d);
+        assert_eq!((d.jac, d.cdot), (jac, cdot));
+    }
 
     fn pos(g: &mut Graph, particle: usize, axis: usize) -> Id {
         g.input(Input::Pos { particle, axis })
@@ -209,7 +392,7 @@ mod tests {
         let t2 = g.mul(c, kd);
         let e = g.sub(t1, t2);
         let mut memo = HashMap::new();
-        let r = rewrite(&mut g, e, &mut memo);
+        let r = rewrite(&mut g, e, &HashSet::new(), &mut memo);
         assert!(
             matches!(g.node(r), Node::Mul(f, _) if *f == k),
             "{}",
@@ -226,7 +409,7 @@ mod tests {
         let cd = g.mul(c, d);
         let e = g.add(ab, cd);
         let mut memo = HashMap::new();
-        assert_eq!(rewrite(&mut g, e, &mut memo), e);
+        assert_eq!(rewrite(&mut g, e, &HashSet::new(), &mut memo), e);
         assert_eq!(value_roots(&mut g, &[e]), vec![e]);
     }
 

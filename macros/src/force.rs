@@ -457,7 +457,7 @@ pub fn cost(g: &Graph, roots: &[Id]) -> (usize, u32) {
 mod tests {
     use super::*;
     use crate::ctxt::Ctxt;
-    use crate::{derive, parse, reassoc, signature};
+    use crate::{derive, factor, parse, reassoc, signature};
 
     /// The graph and derivatives of a behaviour function.
     fn compile(item: syn::ItemFn) -> (Graph, Derived, usize, usize) {
@@ -468,6 +468,7 @@ mod tests {
         cx.check().expect("no errors");
         let n = sig.positions.len();
         let d = derive::derive(&mut g, &c, n, false);
+        let d = factor::first_order(&mut g, d);
         let d = reassoc::second_order(&mut g, d);
         (g, d, n, sig.params.len())
     }
