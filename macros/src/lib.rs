@@ -14,8 +14,8 @@
 //! diff.rs       derivative rules; reverse mode for J, forward over reverse for H
 //! derive.rs     C, J, Ċ, H, ∂Ċ/∂x as nodes of one graph
 //! force.rs      the damped force's terms s J as nodes too: J's common factor out, the scale expanded over its roots
+//! factor.rs     common factors out of sums: the value program's, and J's and Ċ's late ones
 //! reassoc.rs    the second derivatives' products re-formed, earliest-ready factors first
-//! factor.rs     the value program's sums with their common factors taken out
 //! emit.rs       topologically ordered `let`s of the live nodes, each computed once
 //! lanes.rs      the same program over a lane type (eval on 8 forces per AVX-512 register, 4 per AVX2)
 //! expand.rs     the struct, the trait impl, the error fallback;  dump.rs  #[constraint(dump)]
