@@ -26,6 +26,26 @@
 //! never rebuilt (`keep`), so the first-order outputs of every generated
 //! function stay bit-identical; only the second derivatives are
 //! re-formed, and they stay one symmetric node per pair `(p, q)`.
+//!
+//! # Shared pairs
+//!
+//! Earliest-ready pairs are chosen product by product, so products that
+//! share two factors may each form their own subproduct. A second rebuild
+//! first multiplies the pairs of factors that several products contain
+//! (most shared first), then goes on earliest-ready. For a distance, the
+//! off-diagonal entries `−l_x l_y (1/L)(1/s)` all take the `J` entry
+//! `l_x · 1/L` as one factor, and `value_gradient_hessian` emits 33
+//! operations instead of 39.
+//!
+//! Of the three forms (as differentiated, earliest-ready, shared pairs) the
+//! one kept is the one that a stream of independent evaluations finishes
+//! first in the model of [`crate::factor::first_order`]: operations times
+//! the longest chain. For the scene's three functions that is the shared
+//! form. Measured against the form kept before (earliest-ready for the
+//! distance, as differentiated for the area and the dihedral, chosen by
+//! the chain or the issue time, whichever was longer), best of SymPy and
+//! CasADi over ours, six alternating runs, medians: distance
+//! `val+grad+hess` 1.475 → 1.535, area 1.685 → 1.77, dihedral 1.70 → 1.71.
 
 use crate::derive::Derived;
 use crate::ir::{Graph, Id, Node};
@@ -122,18 +142,29 @@ pub fn second_order(g: &mut Graph, mut d: Derived) -> Derived {
         .collect();
     ids.sort();
     ids.dedup();
-    let new = reassociate(g, &ids, &keep);
-    // Keep the form that the model says finishes first: the reassociated
-    // products end the critical path sooner but may share fewer
-    // subproducts (more operations), which a long program pays for.
-    let mut roots_old = first.clone();
-    roots_old.extend(&ids);
-    let mut roots_new = first;
-    roots_new.extend(&new);
-    let (old_cost, new_cost) = (cost(g, &roots_old), cost(g, &roots_new));
-    if new_cost.0 >= old_cost.0 {
+    let mut products = Vec::new();
+    let earliest = reassociate(g, &ids, &keep, None, Some(&mut products));
+    let pairs = pair_counts(&products);
+    let shared = reassociate(g, &ids, &keep, Some(&pairs), None);
+    // Keep the form that the model says a stream of evaluations finishes
+    // first (operations times the longest chain, as `factor::first_order`):
+    // the earliest-ready products end the chain sooner but may share fewer
+    // subproducts (more operations); the shared pairs save operations and
+    // may lengthen the chain a little. Ties keep the simpler form.
+    let with = |new: &[Id]| -> Vec<Id> { first.iter().chain(new).copied().collect() };
+    let stream = |roots: &[Id]| {
+        let (path, ops) = cost(g, roots);
+        u64::from(path) * u64::from(ops)
+    };
+    let old_cost = stream(&with(&ids));
+    let (earliest_cost, shared_cost) = (stream(&with(&earliest)), stream(&with(&shared)));
+    let new = if shared_cost < earliest_cost.min(old_cost) {
+        shared
+    } else if earliest_cost < old_cost {
+        earliest
+    } else {
         return d;
-    }
+    };
     let map: HashMap<Id, Id> = ids.into_iter().zip(new).collect();
     for id in d
         .hess
@@ -147,30 +178,72 @@ pub fn second_order(g: &mut Graph, mut d: Derived) -> Derived {
     d
 }
 
-/// Rebuild `roots` with their products reassociated (module docs); nodes
-/// marked in `keep` are left as they are. Returns the new roots, in order.
-pub fn reassociate(g: &mut Graph, roots: &[Id], keep: &[bool]) -> Vec<Id> {
-    let mut lat = Latency {
-        ready: HashMap::new(),
-    };
-    let mut done: HashMap<Id, Id> = HashMap::new();
-    roots
-        .iter()
-        .map(|&r| rebuild(g, r, keep, &mut lat, &mut done))
-        .collect()
+/// How many of the products contain each pair of factors `(a, b)`,
+/// `a < b`.
+type Pairs = HashMap<(Id, Id), u32>;
+
+/// The pairs of factors of `products` (one factor list per product node)
+/// and how many products contain each.
+fn pair_counts(products: &[Vec<Id>]) -> Pairs {
+    let mut pairs = Pairs::new();
+    for factors in products {
+        let mut seen = Vec::new();
+        for (i, &a) in factors.iter().enumerate() {
+            for &b in &factors[i + 1..] {
+                let key = (a.min(b), a.max(b));
+                if !seen.contains(&key) {
+                    seen.push(key);
+                    *pairs.entry(key).or_insert(0) += 1;
+                }
+            }
+        }
+    }
+    pairs
 }
 
-fn rebuild(
+/// What [`rebuild`] carries along.
+struct Rebuild<'a> {
+    keep: &'a [bool],
+    lat: Latency,
+    done: HashMap<Id, Id>,
+    /// With `Some`, the pairs of factors that several products contain are
+    /// multiplied first, most shared first, so that the products share
+    /// the node (for a distance's Hessian, `(1/|l|)(1/|l|²)` in every
+    /// entry: one product instead of one per entry); the earliest-ready
+    /// order otherwise.
+    shared: Option<&'a Pairs>,
+    /// The factor lists of the products rebuilt, when asked for.
+    record: Option<&'a mut Vec<Vec<Id>>>,
+}
+
+/// Rebuild `roots` with their products reassociated (module docs); nodes
+/// marked in `keep` are left as they are. Returns the new roots, in order.
+/// `shared`: see [`Rebuild::shared`]; `record` receives each product's
+/// factors.
+fn reassociate(
     g: &mut Graph,
-    id: Id,
+    roots: &[Id],
     keep: &[bool],
-    lat: &mut Latency,
-    done: &mut HashMap<Id, Id>,
-) -> Id {
-    if keep.get(id.index()).copied().unwrap_or(false) {
+    shared: Option<&Pairs>,
+    record: Option<&mut Vec<Vec<Id>>>,
+) -> Vec<Id> {
+    let mut cx = Rebuild {
+        keep,
+        lat: Latency {
+            ready: HashMap::new(),
+        },
+        done: HashMap::new(),
+        shared,
+        record,
+    };
+    roots.iter().map(|&r| rebuild(g, r, &mut cx)).collect()
+}
+
+fn rebuild(g: &mut Graph, id: Id, cx: &mut Rebuild) -> Id {
+    if cx.keep.get(id.index()).copied().unwrap_or(false) {
         return id;
     }
-    if let Some(&r) = done.get(&id) {
+    if let Some(&r) = cx.done.get(&id) {
         return r;
     }
     let node = g.node(id).clone();
@@ -179,11 +252,15 @@ fn rebuild(
             let mut factors = Vec::new();
             let mut negative = false;
             flatten(g, id, &mut factors, &mut negative);
-            let factors: Vec<Id> = factors
-                .into_iter()
-                .map(|f| rebuild(g, f, keep, lat, done))
-                .collect();
-            let product = pairwise(g, factors, lat);
+            let factors: Vec<Id> = factors.into_iter().map(|f| rebuild(g, f, cx)).collect();
+            if let Some(record) = cx.record.as_mut() {
+                record.push(factors.clone());
+            }
+            let factors = match cx.shared {
+                Some(pairs) => share_pairs(g, factors, pairs),
+                None => factors,
+            };
+            let product = pairwise(g, factors, &mut cx.lat);
             if negative {
                 g.neg(product)
             } else {
@@ -191,22 +268,43 @@ fn rebuild(
             }
         }
         Node::Add(a, b) => {
-            let (a, b) = (
-                rebuild(g, a, keep, lat, done),
-                rebuild(g, b, keep, lat, done),
-            );
+            let (a, b) = (rebuild(g, a, cx), rebuild(g, b, cx));
             g.add(a, b)
         }
         Node::Neg(a) => {
-            let a = rebuild(g, a, keep, lat, done);
+            let a = rebuild(g, a, cx);
             g.neg(a)
         }
         // Other operations keep their form; their operands are products
         // rarely, and reassociating through them would change nothing.
         _ => id,
     };
-    done.insert(id, out);
+    cx.done.insert(id, out);
     out
+}
+
+/// `factors` with every pair that other products contain too replaced by
+/// its product, the pair most products contain first.
+fn share_pairs(g: &mut Graph, mut factors: Vec<Id>, pairs: &Pairs) -> Vec<Id> {
+    loop {
+        let mut best: Option<(u32, usize, usize)> = None;
+        for i in 0..factors.len() {
+            for j in i + 1..factors.len() {
+                let (a, b) = (factors[i], factors[j]);
+                let n = pairs.get(&(a.min(b), a.max(b))).copied().unwrap_or(0);
+                if n >= 2 && best.is_none_or(|(m, ..)| n > m) {
+                    best = Some((n, i, j));
+                }
+            }
+        }
+        let Some((_, i, j)) = best else {
+            return factors;
+        };
+        let m = g.mul(factors[i], factors[j]);
+        factors.swap_remove(j);
+        factors.swap_remove(i);
+        factors.push(m);
+    }
 }
 
 /// The factors of the product `id` (through products and signs), at most
@@ -258,13 +356,9 @@ fn pairwise(g: &mut Graph, mut factors: Vec<Id>, lat: &mut Latency) -> Id {
     factors[0]
 }
 
-/// Operations issued per cycle in the cost model.
-const ISSUE: u32 = 3;
-
-/// The modelled cycles of computing `roots` and storing them: the longer of
-/// the critical path and the issue time of the operations and stores;
-/// with the critical path and the operation count.
-fn cost(g: &Graph, roots: &[Id]) -> (u32, u32, u32) {
+/// The modelled critical path of computing `roots` (cycles) and the
+/// number of operations.
+fn cost(g: &Graph, roots: &[Id]) -> (u32, u32) {
     let mut lat = Latency {
         ready: HashMap::new(),
     };
@@ -275,6 +369,48 @@ fn cost(g: &Graph, roots: &[Id]) -> (u32, u32, u32) {
         .zip(g.nodes())
         .filter(|(l, n)| **l && n.is_op())
         .count() as u32;
-    let stores = roots.len() as u32;
-    (path.max((ops + stores) / ISSUE), path, ops)
+    (path, ops)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ctxt::Ctxt;
+    use crate::{derive, parse, signature};
+
+    #[test]
+    fn the_distance_hessian_shares_the_jacobian_products() {
+        let item: syn::ItemFn = syn::parse_quote! {
+            fn distance(a: Vec3, b: Vec3, r: f64) -> f64 { (a - b).norm() - r }
+        };
+        let cx = Ctxt::new();
+        let sig = signature::parse(&cx, &item);
+        let mut g = Graph::new();
+        let c = parse::lower(&cx, &mut g, &sig, &item.block).expect("lowers");
+        cx.check().expect("no errors");
+        let d = derive::derive(&mut g, &c, 2, false);
+        let d = second_order(&mut g, d);
+        let jac: Vec<Id> = d.jac[0].clone();
+        // Every off-diagonal entry of the (a, a) block is ± a J entry times
+        // one other factor: the pair (l_p, 1/L) formed once, as J's.
+        for p in 0..3 {
+            for q in 0..3 {
+                if p == q {
+                    continue;
+                }
+                let mut h = d.hess[0][p][q];
+                if let Node::Neg(a) = *g.node(h) {
+                    h = a;
+                }
+                let Node::Mul(x, y) = *g.node(h) else {
+                    panic!("H[{p}][{q}] is not a product: {}", g.show(h))
+                };
+                assert!(
+                    jac.contains(&x) || jac.contains(&y),
+                    "H[{p}][{q}] = {}",
+                    g.show(h)
+                );
+            }
+        }
+    }
 }
