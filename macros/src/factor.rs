@@ -128,8 +128,10 @@ pub fn first_order(g: &mut Graph, mut d: Derived) -> Derived {
     d
 }
 
-/// `id` rewritten (memoised per node); sums are not flattened through the
-/// nodes of `stops` (other outputs), which stay terms of their own.
+/// `id` rewritten (memoised per node). With `stops` (the first-order
+/// rewrite), sums are not flattened through those nodes, which stay terms
+/// of their own, and every shared factor is gathered at once
+/// ([`factored_sum`]); without, the value program's rewrite.
 fn rewrite(g: &mut Graph, id: Id, stops: &HashSet<Id>, memo: &mut HashMap<Id, Id>) -> Id {
     if let Some(&r) = memo.get(&id) {
         return r;

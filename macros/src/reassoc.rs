@@ -208,9 +208,8 @@ struct Rebuild<'a> {
     done: HashMap<Id, Id>,
     /// With `Some`, the pairs of factors that several products contain are
     /// multiplied first, most shared first, so that the products share
-    /// the node (for a distance's Hessian, `(1/|l|)(1/|l|²)` in every
-    /// entry: one product instead of one per entry); the earliest-ready
-    /// order otherwise.
+    /// the node (for a distance's Hessian, `l_x · 1/|l|`, which is also a
+    /// `J` entry); the earliest-ready order otherwise.
     shared: Option<&'a Pairs>,
     /// The factor lists of the products rebuilt, when asked for.
     record: Option<&'a mut Vec<Vec<Id>>>,
