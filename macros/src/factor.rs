@@ -53,8 +53,9 @@
 //! whose reorder window holds a fixed number of operations. Measured, best
 //! of SymPy and CasADi over ours (interleaved runs): area `value_gradient`
 //! 0.98–1.00 before, 1.28–1.30 after. Every generated function, the force
-//! programs included, shares the rewritten `J` and `Ċ`, so they keep
-//! agreeing with each other bit for bit.
+//! programs included, computes `J` and `Ċ` from the same rewritten nodes,
+//! so they keep agreeing with each other (to the rounding of the fused
+//! multiply-adds that `value_gradient` forms more of).
 
 use crate::derive::Derived;
 use crate::ir::{Graph, Id, Node};
