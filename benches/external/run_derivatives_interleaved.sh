@@ -38,8 +38,12 @@ echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)"
 
 python3 - "$BUILD/interleaved.txt" <<'PY'
 import statistics, sys
-rows = [l.split() for l in open(sys.argv[1]) if l.startswith("ratio ")]
+lines = open(sys.argv[1]).read().splitlines()
+rows = [l.split() for l in lines if l.startswith("ratio ")]
 print()
+for l in lines:
+    if l.startswith("probe median"):
+        print(l, "(about 11 on this VM's quiet phase, about 5 when the core is shared)")
 print(f"{'function':<9} {'variant':<14} {'best/ours median':>17} {'min':>7} {'max':>7}   (per-rep ratios, > 1: ours faster)")
 for r in rows:
     x = list(map(float, r[3:]))
