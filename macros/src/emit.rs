@@ -127,17 +127,7 @@ pub fn emit(g: &Graph, roots: &[Id], src: &Sources) -> Program {
 pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program {
     let nodes = g.nodes();
     let live = g.live(roots);
-    let mut uses = vec![0usize; nodes.len()];
-    for (i, n) in nodes.iter().enumerate() {
-        if live[i] {
-            for c in n.children() {
-                uses[c.index()] += 1;
-            }
-        }
-    }
-    for r in roots {
-        uses[r.index()] += 1;
-    }
+    let uses = g.uses(roots, &live);
     let consts: Vec<Option<f64>> = (0..nodes.len()).map(|i| g.as_const(g.node_id(i))).collect();
     let mut names: Vec<Option<TokenStream>> = vec![None; nodes.len()];
     // defined[i]: the `let` after which node i's value exists.

@@ -91,17 +91,10 @@ pub fn first_order(g: &mut Graph, mut d: Derived) -> Derived {
     let mut stops: HashSet<Id> = entries.iter().copied().collect();
     let roots: Vec<Id> = d.c.iter().chain(&entries).copied().collect();
     let live = g.live(&roots);
-    let mut users = vec![0u32; g.nodes().len()];
-    for (i, n) in g.nodes().iter().enumerate() {
-        if live[i] {
-            for c in n.children() {
-                users[c.index()] += 1;
-            }
-        }
-    }
+    let uses = g.uses(&roots, &live);
     stops.extend(
         (0..g.nodes().len())
-            .filter(|&i| users[i] > 1)
+            .filter(|&i| uses[i] > 1)
             .map(|i| g.node_id(i)),
     );
     let mut memo = HashMap::new();

@@ -277,6 +277,24 @@ impl Graph {
         live
     }
 
+    /// How many times each node's value is used: once by each live node
+    /// (`live` from [`live`](Self::live)) that has it as an operand, and
+    /// once for each time it appears in `roots` (an output).
+    pub fn uses(&self, roots: &[Id], live: &[bool]) -> Vec<usize> {
+        let mut uses = vec![0usize; self.nodes.len()];
+        for (i, n) in self.nodes.iter().enumerate() {
+            if live[i] {
+                for c in n.children() {
+                    uses[c.index()] += 1;
+                }
+            }
+        }
+        for r in roots {
+            uses[r.index()] += 1;
+        }
+        uses
+    }
+
     /// Whether `id` is a negation `−b`.
     pub fn is_neg(&self, id: Id) -> bool {
         matches!(self.node(id), Node::Neg(_))

@@ -96,17 +96,7 @@ pub fn emit_lanes(
     let cmp = quote!(#krate::constraint::Cmp);
     let nodes = g.nodes();
     let live = g.live(roots);
-    let mut uses = vec![0usize; nodes.len()];
-    for (i, n) in nodes.iter().enumerate() {
-        if live[i] {
-            for c in n.children() {
-                uses[c.index()] += 1;
-            }
-        }
-    }
-    for r in roots {
-        uses[r.index()] += 1;
-    }
+    let uses = g.uses(roots, &live);
     let consts: Vec<Option<f64>> = (0..nodes.len()).map(|i| g.as_const(g.node_id(i))).collect();
     // √s → its live reciprocal 1/√s.
     let mut recip_of: Vec<Option<usize>> = vec![None; nodes.len()];
