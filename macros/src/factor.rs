@@ -310,6 +310,22 @@ mod tests {
         (g, d)
     }
 
+    /// The behaviour function `name` of the benchmark scene
+    /// (`benches/support/derivatives_scene.rs`, the functions the
+    /// derivative benchmarks time).
+    fn scene(name: &str) -> syn::ItemFn {
+        let file: syn::File =
+            syn::parse_str(include_str!("../../benches/support/derivatives_scene.rs"))
+                .expect("the scene file parses");
+        file.items
+            .into_iter()
+            .find_map(|item| match item {
+                syn::Item::Fn(f) if f.sig.ident == name => Some(f),
+                _ => None,
+            })
+            .expect("the scene has the function")
+    }
+
     /// Whether a square root or a division is under `id`.
     fn slow(g: &Graph, id: Id) -> bool {
         let shown = g.show(id);
@@ -318,11 +334,7 @@ mod tests {
 
     #[test]
     fn the_area_gradient_leaves_one_product_after_the_root() {
-        let (mut g, d) = derived(syn::parse_quote! {
-            fn area(a: Vec3, b: Vec3, c: Vec3, a0: f64) -> f64 {
-                0.5 * (b - a).cross(&(c - a)).norm() - a0
-            }
-        });
+        let (mut g, d) = derived(scene("area"));
         let roots = |d: &Derived| -> Vec<Id> {
             d.c.iter().chain(d.jac.iter().flatten()).copied().collect()
         };
@@ -354,17 +366,7 @@ mod tests {
     fn a_gain_inside_the_model_error_is_not_taken() {
         // The dihedral angle's J: the model predicts too little to act on
         // (see first_order), so every entry stays the node it was.
-        let (mut g, d) = derived(syn::parse_quote! {
-            fn dihedral(a: Vec3, b: Vec3, c: Vec3, d: Vec3, theta0: f64) -> f64 {
-                let b1 = b - a;
-                let b2 = c - b;
-                let b3 = d - c;
-                let n1 = b1.cross(&b2);
-                let n2 = b2.cross(&b3);
-                let m1 = n1.cross(&(b2 / b2.norm()));
-                m1.dot(&n2).atan2(n1.dot(&n2)) - theta0
-            }
-        });
+        let (mut g, d) = derived(scene("dihedral"));
         let (jac, cdot) = (d.jac.clone(), d.cdot.clone());
         let d = first_order(&mut g, d);
         assert_eq!((d.jac, d.cdot), (jac, cdot));
