@@ -252,12 +252,11 @@ fn bad_friction_names_the_coefficient() {
 
 #[test]
 fn negative_stiffness_names_it() {
-    check(
-        &with_line("        Spring(a: 0, b: 0, ks: -1.0, kd: 0.1),"),
-        7,
-        Some("-1.0"),
-        "ks",
+    let src = with_line("        Particle(mass: 1.0, x: (1.0, 0.0, 0.0)),").replace(
+        "Gravity(g: (0.0, -9.81, 0.0))",
+        "Spring(a: 0, b: 1, ks: -1.0, kd: 0.1)",
     );
+    check(&src, 8, Some("-1.0"), "ks");
 }
 
 #[test]

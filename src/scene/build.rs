@@ -27,6 +27,7 @@ use phasespace_sim::collide::{Friction, PlaneCollider};
 use phasespace_sim::{
     CircleMotor, DampedSpring, Drag, Fixed, Gravity, ParticleSystem, SimError, Vec3,
 };
+use std::collections::BTreeMap;
 
 /// One step of the path to a value in the file.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -112,9 +113,19 @@ fn locate(k: usize, element: &Element, err: &SimError) -> BuildError {
         SimError::NonFiniteState {
             quantity, value, ..
         } => {
-            path.push(field(if *quantity == "position" { "x" } else { "v" }));
-            if let Some(i) = value.iter().position(|c| !c.is_finite()) {
-                path.push(PathStep::Item(i));
+            let position = *quantity == "position";
+            match element {
+                // A controller's kinematics at t = 0.
+                Element::Fixed { .. } => path.push(field("at")),
+                Element::Motor { .. } => {
+                    path.push(field(if position { "center" } else { "omega" }))
+                }
+                _ => {
+                    path.push(field(if position { "x" } else { "v" }));
+                    if let Some(i) = value.iter().position(|c| !c.is_finite()) {
+                        path.push(PathStep::Item(i));
+                    }
+                }
             }
             (
                 format!("{quantity} {value:?} is not finite"),
@@ -185,6 +196,95 @@ pub(super) fn check_index(
     ))
 }
 
+/// Check that the mass of the particle of element `k` has a finite
+/// inverse: the runtime stores `1/m`, and a subnormal mass (below about
+/// `5.6e-309` kg) makes it infinite.
+fn check_inverse_mass(k: usize, mass: f64) -> Result<(), BuildError> {
+    if !(mass > 0.0 && mass.is_finite()) || (1.0 / mass).is_finite() {
+        // Non-positive and non-finite masses are the runtime's to refuse.
+        return Ok(());
+    }
+    Err(BuildError::new(
+        vec![field("elements"), PathStep::Item(k), field("mass")],
+        format!("invalid mass {mass}: its inverse 1/m is not finite"),
+        format!(
+            "a positive, finite mass (kg) whose inverse is finite (at least {:e} kg)",
+            1.0 / f64::MAX
+        ),
+    ))
+}
+
+/// Check that a `Fixed` or `Motor` element `k` controls a particle that no
+/// earlier element controls; `controller_of` maps each controlled particle
+/// to the element that controls it.
+fn check_controller(
+    k: usize,
+    e: &Element,
+    n: usize,
+    controller_of: &mut BTreeMap<usize, (usize, &'static str)>,
+) -> Result<(), BuildError> {
+    let (Element::Fixed { particle, .. } | Element::Motor { particle, .. }) = e else {
+        return Ok(());
+    };
+    check_index(k, &[field("particle")], *particle, n)?;
+    match controller_of.insert(*particle, (k, e.kind())) {
+        None => Ok(()),
+        Some((first, kind)) => Err(BuildError::new(
+            vec![field("elements"), PathStep::Item(k), field("particle")],
+            format!("particle {particle} is already controlled by the {kind} of elements[{first}]"),
+            "at most one controller (Fixed or Motor) per particle",
+        )),
+    }
+}
+
+/// Check that the circle of the motor of element `k` stays in the finite
+/// range: every coordinate `|cᵢ| + R` and the speed `R |ω|` finite (the
+/// axes are unit vectors, so these bound `x(t)` and `v(t)` at every `t`).
+/// Non-finite values themselves are the runtime's to refuse.
+fn check_motor_range(k: usize, center: &V3, radius: f64, omega: f64) -> Result<(), BuildError> {
+    let given_finite =
+        center.iter().all(|c| c.is_finite()) && radius.is_finite() && omega.is_finite();
+    let reach_finite = center.iter().all(|c| (c.abs() + radius.abs()).is_finite());
+    let speed_finite = (radius * omega).is_finite();
+    if !given_finite || (reach_finite && speed_finite) {
+        return Ok(());
+    }
+    let (name, message) = if reach_finite {
+        (
+            "omega",
+            format!("the motor's speed R·ω = {radius:e} · {omega:e} overflows"),
+        )
+    } else {
+        ("radius", format!("the motor's circle (centre {center:?}, radius {radius:e}) reaches beyond the finite range"))
+    };
+    Err(BuildError::new(
+        vec![field("elements"), PathStep::Item(k), field(name)],
+        message,
+        "a circle whose points and speed are finite numbers",
+    ))
+}
+
+/// Check that the particles of a force are distinct: `indices` as
+/// (path below element `k`, index), an error on the second occurrence.
+fn check_distinct(
+    k: usize,
+    owner: &str,
+    indices: &[(Vec<PathStep>, usize)],
+) -> Result<(), BuildError> {
+    for (j, (sub, p)) in indices.iter().enumerate() {
+        if indices[..j].iter().any(|(_, q)| q == p) {
+            let mut path = vec![field("elements"), PathStep::Item(k)];
+            path.extend_from_slice(sub);
+            return Err(BuildError::new(
+                path,
+                format!("particle {p} is listed twice in this {owner}"),
+                "distinct particles (each one once)",
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Check the scene's settings (duration, integrator) that need no system.
 fn check_settings(scene: &Scene) -> Result<(), BuildError> {
     if !(scene.duration.is_finite() && scene.duration > 0.0) {
@@ -243,12 +343,17 @@ impl Scene {
         let mut sys = ParticleSystem::new();
         for (k, e) in self.elements.iter().enumerate() {
             if let Element::Particle { mass, x, v } = e {
+                check_inverse_mass(k, *mass)?;
                 sys.add_particle(*mass, v3(x), v3(v))
                     .map_err(|err| locate(k, e, &err))?;
             }
         }
         let n = sys.len();
+        // The element that controls each particle, for the check that
+        // none has two controllers.
+        let mut controller_of = BTreeMap::new();
         for (k, e) in self.elements.iter().enumerate() {
+            check_controller(k, e, n, &mut controller_of)?;
             self.add_element(&mut sys, k, e, n)
                 .map_err(|err| match err {
                     Added::Sim(err) => locate(k, e, &err),
@@ -283,6 +388,7 @@ impl Scene {
                 normal,
             } => {
                 check_index(k, &[field("particle")], *particle, n)?;
+                check_motor_range(k, center, *radius, *omega)?;
                 let motor = CircleMotor::in_plane(v3(center), v3(normal), *radius, *omega, *phase)
                     .ok_or(SimError::InvalidPlaneNormal { normal: *normal })?;
                 sys.control(*particle, motor)?;
@@ -290,6 +396,11 @@ impl Scene {
             Element::Spring { a, b, ks, kd, rest } => {
                 check_index(k, &[field("a")], *a, n)?;
                 check_index(k, &[field("b")], *b, n)?;
+                check_distinct(
+                    k,
+                    "spring",
+                    &[(vec![field("a")], *a), (vec![field("b")], *b)],
+                )?;
                 let x = sys.positions();
                 let rest = rest.unwrap_or_else(|| (x[*a] - x[*b]).norm());
                 sys.add_force(DampedSpring::new(*a, *b, rest, *ks, *kd))?;
@@ -325,8 +436,11 @@ impl Scene {
                     )
                     .into());
                 }
+                let mut listed = Vec::with_capacity(particles.len());
                 for (j, &p) in particles.iter().enumerate() {
-                    check_index(k, &[field("particles"), PathStep::Item(j)], p, n)?;
+                    let sub = vec![field("particles"), PathStep::Item(j)];
+                    check_index(k, &sub, p, n)?;
+                    listed.push((sub, p));
                 }
                 if let Some(unknown) = params
                     .keys()
@@ -354,6 +468,7 @@ impl Scene {
                         }
                     }
                 }
+                check_distinct(k, &format!("`{name}` constraint"), &listed)?;
                 if let Some(rest) = kind.rest.filter(|r| !params.contains_key(*r)) {
                     let i = kind.parameters.iter().position(|p| *p == rest).unwrap_or(0);
                     values[i] = kind

@@ -18,9 +18,13 @@ pub struct Position {
 }
 
 impl Position {
-    /// The position of byte `offset` in `src`.
+    /// The position of byte `offset` in `src` (an offset past the end is
+    /// the end; one inside a multi-byte character is that character).
     pub fn of_offset(src: &str, offset: usize) -> Self {
-        let offset = offset.min(src.len());
+        let mut offset = offset.min(src.len());
+        while !src.is_char_boundary(offset) {
+            offset -= 1;
+        }
         let before = &src[..offset];
         let line = before.matches('\n').count() + 1;
         let line_start = before.rfind('\n').map_or(0, |i| i + 1);

@@ -36,21 +36,115 @@ struct Token<'a> {
     start: usize,
 }
 
+/// Whether `b` ends a run of other characters (numbers, signs, `#`).
+/// Every delimiter is ASCII, so a run never ends inside a multi-byte
+/// character.
+fn is_delimiter(b: u8) -> bool {
+    matches!(
+        b,
+        b' ' | b'\t'
+            | b'\r'
+            | b'\n'
+            | b'('
+            | b')'
+            | b'['
+            | b']'
+            | b'{'
+            | b'}'
+            | b','
+            | b':'
+            | b'"'
+            | b'\''
+            | b'/'
+    )
+}
+
+/// The quoted string whose opening `"` is at `open`: (end of the token,
+/// end of the content). The content ends at the closing quote, or at the
+/// end of the text when there is none.
+fn quoted(bytes: &[u8], open: usize) -> (usize, usize) {
+    let mut i = open + 1;
+    while i < bytes.len() {
+        match bytes[i] {
+            b'"' => return (i + 1, i),
+            b'\\' => i += 2,
+            _ => i += 1,
+        }
+    }
+    (bytes.len(), bytes.len())
+}
+
+/// The raw string `r#…"…"#…` whose `r` is at `at`, if one starts there:
+/// (end of the token, start and end of the content). The content has no
+/// escapes and ends at the first `"` followed by as many `#` as opened it.
+fn raw_string(bytes: &[u8], at: usize) -> Option<(usize, usize, usize)> {
+    let hashes = bytes[at + 1..].iter().take_while(|&&b| b == b'#').count();
+    let open = at + 1 + hashes;
+    if bytes.get(open) != Some(&b'"') {
+        return None;
+    }
+    let start = open + 1;
+    let closes = |j: usize| {
+        bytes[j] == b'"'
+            && bytes[j + 1..]
+                .iter()
+                .take(hashes)
+                .filter(|&&b| b == b'#')
+                .count()
+                == hashes
+    };
+    Some(match (start..bytes.len()).find(|&j| closes(j)) {
+        Some(j) => (j + 1 + hashes, start, j),
+        None => (bytes.len(), start, bytes.len()),
+    })
+}
+
+/// The end of the character literal whose opening `'` is at `open`.
+fn char_literal(bytes: &[u8], open: usize) -> usize {
+    let mut i = open + 1;
+    if bytes.get(i) == Some(&b'\\') {
+        i += 2;
+    } else if i < bytes.len() {
+        i += 1;
+    }
+    // The rest of a multi-byte character, or of an escape like `\u{e9}`.
+    while i < bytes.len() && bytes[i] != b'\'' && bytes[i] != b'\n' {
+        i += 1;
+    }
+    (i + 1).min(bytes.len())
+}
+
+/// Split RON text into tokens. Every token starts at a character boundary
+/// and every slice taken ends at one: the cuts are made only at ASCII
+/// bytes or at the end of the text, whatever the text (it need not be
+/// valid RON).
 fn tokenize(src: &str) -> Vec<Token<'_>> {
     let bytes = src.as_bytes();
     let mut out = Vec::new();
     let mut i = 0;
+    let mut push = |tok, start| out.push(Token { tok, start });
     while i < bytes.len() {
         let c = bytes[i];
         let start = i;
+        let next = bytes.get(i + 1).copied();
+        let raw_at = match (c, next) {
+            (b'r', _) => Some(i),
+            (b'b', Some(b'r')) => Some(i + 1),
+            _ => None,
+        };
+        if let Some((end, from, to)) = raw_at.and_then(|r| raw_string(bytes, r)) {
+            push(Tok::Str(&src[from..to]), start);
+            i = end;
+            continue;
+        }
         match c {
             b' ' | b'\t' | b'\r' | b'\n' => i += 1,
-            b'/' if bytes.get(i + 1) == Some(&b'/') => {
+            b'/' if next == Some(b'/') => {
                 while i < bytes.len() && bytes[i] != b'\n' {
                     i += 1;
                 }
             }
-            b'/' if bytes.get(i + 1) == Some(&b'*') => {
+            b'/' if next == Some(b'*') => {
                 // RON block comments nest.
                 let mut depth = 0usize;
                 while i < bytes.len() {
@@ -69,81 +163,60 @@ fn tokenize(src: &str) -> Vec<Token<'_>> {
                 }
             }
             b'"' => {
-                i += 1;
-                while i < bytes.len() && bytes[i] != b'"' {
-                    i += if bytes[i] == b'\\' { 2 } else { 1 };
-                }
-                i += 1;
-                let end = i.min(bytes.len());
-                out.push(Token {
-                    tok: Tok::Str(&src[start + 1..end.saturating_sub(1).max(start + 1)]),
-                    start,
-                });
+                let (end, content_end) = quoted(bytes, i);
+                push(Tok::Str(&src[start + 1..content_end]), start);
+                i = end;
             }
-            b'(' | b'[' | b'{' => {
-                i += 1;
-                out.push(Token {
-                    tok: Tok::Open,
-                    start,
-                });
+            b'b' if next == Some(b'"') => {
+                let (end, content_end) = quoted(bytes, i + 1);
+                push(Tok::Str(&src[start + 2..content_end]), start);
+                i = end;
             }
-            b')' | b']' | b'}' => {
-                i += 1;
-                out.push(Token {
-                    tok: Tok::Close,
-                    start,
-                });
+            b'\'' => {
+                i = char_literal(bytes, i);
+                push(Tok::Other, start);
             }
-            b',' => {
-                i += 1;
-                out.push(Token {
-                    tok: Tok::Comma,
-                    start,
-                });
-            }
-            b':' => {
-                i += 1;
-                out.push(Token {
-                    tok: Tok::Colon,
-                    start,
-                });
+            b'b' if next == Some(b'\'') => {
+                i = char_literal(bytes, i + 1);
+                push(Tok::Other, start);
             }
             c if c.is_ascii_alphabetic() || c == b'_' => {
+                // A raw identifier `r#name` is the identifier `name`.
+                let from = if c == b'r' && next == Some(b'#') {
+                    i + 2
+                } else {
+                    i
+                };
+                i = from;
                 while i < bytes.len() && (bytes[i].is_ascii_alphanumeric() || bytes[i] == b'_') {
                     i += 1;
                 }
-                out.push(Token {
-                    tok: Tok::Ident(&src[start..i]),
-                    start,
-                });
+                push(Tok::Ident(&src[from..i]), start);
+            }
+            b'(' | b'[' | b'{' => {
+                i += 1;
+                push(Tok::Open, start);
+            }
+            b')' | b']' | b'}' => {
+                i += 1;
+                push(Tok::Close, start);
+            }
+            b',' => {
+                i += 1;
+                push(Tok::Comma, start);
+            }
+            b':' => {
+                i += 1;
+                push(Tok::Colon, start);
             }
             _ => {
-                // Numbers, signs, `#`, `!`, raw strings' `r#`: one token per
-                // run of such characters.
+                // Numbers, signs, `#!`, a lone `/`, other characters: one
+                // token per run up to the next ASCII delimiter.
                 i += 1;
-                while i < bytes.len()
-                    && !matches!(
-                        bytes[i],
-                        b' ' | b'\t'
-                            | b'\r'
-                            | b'\n'
-                            | b'('
-                            | b')'
-                            | b'['
-                            | b']'
-                            | b'{'
-                            | b'}'
-                            | b','
-                            | b':'
-                            | b'"'
-                    )
-                {
+                while i < bytes.len() && !is_delimiter(bytes[i]) {
                     i += 1;
                 }
-                out.push(Token {
-                    tok: Tok::Other,
-                    start,
-                });
+                push(Tok::Other, start);
             }
         }
     }
@@ -217,8 +290,25 @@ fn root(toks: &[Token<'_>]) -> usize {
     i
 }
 
+/// Step through `Some(…)` around a value (an optional field written with
+/// it), so that the path reaches the value inside.
+fn unwrap_some(toks: &[Token<'_>], at: usize) -> usize {
+    let mut at = at;
+    while let (Some(Tok::Ident("Some")), Some(Tok::Open)) =
+        (toks.get(at).map(|t| t.tok), toks.get(at + 1).map(|t| t.tok))
+    {
+        match children(toks, at).first() {
+            Some(&(None, inner)) if inner < toks.len() => at = inner,
+            _ => break,
+        }
+    }
+    at
+}
+
 /// The byte offset of the value at `path`, or of the deepest part of the
-/// path that exists (so an error still lands near its cause).
+/// path that exists (so an error still lands near its cause). It is
+/// always a character boundary of `src`, at most `src.len()`, whatever
+/// the text.
 pub fn offset(src: &str, path: &[Step<'_>]) -> usize {
     let toks = tokenize(src);
     let mut at = root(&toks);
@@ -226,7 +316,7 @@ pub fn offset(src: &str, path: &[Step<'_>]) -> usize {
         return 0;
     }
     for step in path {
-        let kids = children(&toks, at);
+        let kids = children(&toks, unwrap_some(&toks, at));
         let next = match step {
             Step::Field(name) => kids.iter().find(|(k, _)| *k == Some(*name)).map(|c| c.1),
             Step::Item(n) => kids.get(*n).map(|c| c.1),
@@ -236,7 +326,7 @@ pub fn offset(src: &str, path: &[Step<'_>]) -> usize {
             _ => break,
         }
     }
-    toks[at].start
+    toks[unwrap_some(&toks, at)].start
 }
 
 #[cfg(test)]
@@ -266,5 +356,95 @@ mod tests {
             ]),
             "5"
         );
+    }
+
+    /// The value at `path` in `src`, as the text from its offset to the
+    /// end of the line.
+    fn value_at<'a>(src: &'a str, path: &[Step]) -> &'a str {
+        let at = offset(src, path);
+        src[at..].lines().next().unwrap_or("")
+    }
+
+    const MASS: [Step<'static>; 3] = [Step::Field("elements"), Step::Item(0), Step::Field("mass")];
+
+    #[test]
+    fn a_raw_string_ending_in_a_backslash_and_a_last_multibyte_character() {
+        // The raw string holds one backslash, which escapes nothing; the
+        // file ends in `é` with no final newline.
+        let src = "Scene(duration: 1.0, integrator: (name: \"rk4\", dt: 0.01), elements: [\n  Particle(mass: -1.0, x: (0.0, 0.0, 0.0)),\n  ],\n  name: r\"\\\",\n)\n// \u{e9}";
+        assert!(src.contains(r#"name: r"\","#) && src.ends_with('\u{e9}'));
+        assert_eq!(value_at(src, &MASS), "-1.0, x: (0.0, 0.0, 0.0)),");
+        assert_eq!(value_at(src, &[Step::Field("name")]), r#"r"\","#);
+    }
+
+    #[test]
+    fn raw_strings_with_hashes_and_quotes_inside_are_one_token() {
+        let src =
+            "Scene(name: r#\"x\"y\"#, description: br##\"a\"# (\"##, elements: [P(mass: -1.0)])";
+        assert_eq!(value_at(src, &MASS), "-1.0)])");
+        let src = "Scene(name: \"a \\\" ( [ \u{e9}\", c: '\"', d: '(', e: '\\'', elements: [P(mass: 2.0)])";
+        assert_eq!(value_at(src, &MASS), "2.0)])");
+        assert_eq!(
+            value_at(src, &[Step::Field("e")]),
+            "'\\'', elements: [P(mass: 2.0)])"
+        );
+    }
+
+    #[test]
+    fn multibyte_text_before_and_inside_values() {
+        let src = "// \u{e9}t\u{e9} \u{1f600}\nScene(name: \"\u{e9}\u{e9}\", elements: [P(n: \u{e9}, mass: 3.0)])";
+        assert_eq!(value_at(src, &MASS), "3.0)])");
+    }
+
+    #[test]
+    fn some_around_a_value_is_stepped_through() {
+        let src = "Scene(elements: [Fixed(at: Some((1.0, NaN, 0.0)))])";
+        let path = [
+            Step::Field("elements"),
+            Step::Item(0),
+            Step::Field("at"),
+            Step::Item(1),
+        ];
+        assert_eq!(value_at(src, &path), "NaN, 0.0)))])");
+        let plain = "Scene(elements: [Fixed(at: (1.0, NaN, 0.0))])";
+        assert_eq!(value_at(plain, &path), "NaN, 0.0))])");
+    }
+
+    #[test]
+    fn unterminated_strings_comments_and_literals_end_at_the_end() {
+        for src in [
+            "Scene(name: \"\u{e9}",
+            "Scene(name: r#\"\u{e9}",
+            "Scene(/* \u{e9}",
+            "Scene(c: '\u{e9}",
+            "Scene(c: '\\",
+            "\u{e9}",
+            "r",
+            "b",
+            "br#",
+            "r#",
+            "\"\\",
+        ] {
+            let at = offset(src, &MASS);
+            assert!(at <= src.len() && src.is_char_boundary(at), "{src:?}: {at}");
+        }
+    }
+
+    proptest::proptest! {
+        /// Whatever the text and the path, the offset is a character
+        /// boundary inside the text (no panic on slicing).
+        #[test]
+        fn the_offset_is_a_char_boundary_of_any_text(
+            src in "(\\PC|[\"\\\\r#b'(){}\\[\\],: /*\\n\u{e9}])*",
+            path in proptest::collection::vec((proptest::bool::ANY, 0usize..4), 0..5),
+        ) {
+            let names = ["elements", "mass", "name", "x"];
+            let path: Vec<Step> = path
+                .iter()
+                .map(|&(f, i)| if f { Step::Field(names[i]) } else { Step::Item(i) })
+                .collect();
+            let at = offset(&src, &path);
+            proptest::prop_assert!(at <= src.len() && src.is_char_boundary(at));
+        }
     }
 }

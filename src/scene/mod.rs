@@ -24,6 +24,21 @@
 //! line, where TOML needs a table per element and a tag field per enum.
 //! RON's parser reports line and column for syntax and type errors; errors
 //! of meaning are placed by [`locate`], so every error names its position.
+//!
+//! # What the reader accepts
+//!
+//! - UTF-8 text; a file that is not is refused at the line and column of
+//!   its first invalid byte ([`from_bytes`], [`load`]).
+//! - An optional field is written as its plain value — `rest: 1.0`,
+//!   `at: (0.0, 1.0, 0.0)`, `rtol: 1e-8` — or as `Some(1.0)`; leaving it
+//!   out, or `None`, gives its default (RON's `implicit_some` extension,
+//!   enabled for every scene file).
+//! - Values nest at most 128 deep (RON's recursion limit); deeper nesting
+//!   is an error at the level that exceeds it, not a stack overflow.
+//!
+//! Every error, of any text, carries a position inside the file: a line
+//! from 1 to the number of lines, a column from 1 to one past the line's
+//! last character (columns count characters, not bytes).
 
 pub mod build;
 pub mod constraints;
@@ -52,9 +67,23 @@ pub struct LoadedScene {
     pub system: ParticleSystem,
 }
 
+/// The RON options of scene files: optional fields without `Some(…)`.
+fn options() -> ron::Options {
+    ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+}
+
 /// Parse a scene from RON text (syntax and types only, no semantic checks).
 pub fn parse(src: &str, file: impl AsRef<Path>) -> Result<Scene, SceneError> {
-    ron::from_str::<Scene>(src).map_err(|e| {
+    if src.trim().is_empty() {
+        return Err(SceneError::at(
+            file.as_ref(),
+            Position::of_offset(src, src.len()),
+            SceneErrorKind::Syntax,
+            "the file holds no scene",
+            Some("a `Scene(duration: …, integrator: …, elements: […])`".into()),
+        ));
+    }
+    options().from_str::<Scene>(src).map_err(|e| {
         let position = Position {
             line: e.position.line.max(1),
             column: e.position.col.max(1),
@@ -113,17 +142,38 @@ pub fn from_str(src: &str, file: impl AsRef<Path>) -> Result<LoadedScene, SceneE
     })
 }
 
+/// Parse and build a scene from the bytes of a file; text that is not
+/// UTF-8 is an error at its first invalid byte.
+pub fn from_bytes(bytes: &[u8], file: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
+    let file = file.as_ref();
+    let src = std::str::from_utf8(bytes).map_err(|e| {
+        let valid = e.valid_up_to();
+        let before = std::str::from_utf8(&bytes[..valid]).unwrap_or_default();
+        SceneError::at(
+            file,
+            Position::of_offset(before, valid),
+            SceneErrorKind::Syntax,
+            format!(
+                "byte {valid} (0x{:02x}) is not UTF-8 text",
+                bytes.get(valid).copied().unwrap_or(0)
+            ),
+            Some("a UTF-8 text file".into()),
+        )
+    })?;
+    from_str(src, file)
+}
+
 /// Read, parse and build the scene file at `path`.
 pub fn load(path: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
     let path = path.as_ref();
-    let src = std::fs::read_to_string(path).map_err(|e| SceneError {
+    let bytes = std::fs::read(path).map_err(|e| SceneError {
         file: path.to_path_buf(),
         position: None,
         kind: SceneErrorKind::Io(e.to_string()),
         message: "the file could not be read".into(),
         expected: None,
     })?;
-    from_str(&src, path)
+    from_bytes(&bytes, path)
 }
 
 /// The scene as RON text, one element per line, that [`parse`] reads back
