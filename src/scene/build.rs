@@ -207,10 +207,7 @@ fn check_inverse_mass(k: usize, mass: f64) -> Result<(), BuildError> {
     Err(BuildError::new(
         vec![field("elements"), PathStep::Item(k), field("mass")],
         format!("invalid mass {mass}: its inverse 1/m is not finite"),
-        format!(
-            "a positive, finite mass (kg) whose inverse is finite (at least {:e} kg)",
-            1.0 / f64::MAX
-        ),
+        "a positive, finite mass (kg) whose inverse is finite (above 5.6e-309 kg)",
     ))
 }
 

@@ -4,11 +4,12 @@
 //! particle index out of range is found later, on the parsed model, so the
 //! loader names the value by a path — `elements`, item 3, field `b` — and
 //! this module walks the source text to it. The file has already parsed,
-//! so a small tokenizer suffices: identifiers, strings, brackets, `:` and
-//! `,`, with comments and whitespace skipped. Nesting is tracked by the
-//! brackets; a struct's fields are the `name: value` pairs at depth 1 of its
-//! parentheses, a list's items the comma-separated values at depth 1 of its
-//! brackets.
+//! so a small lexer suffices: identifiers (and raw identifiers `r#name`),
+//! strings (quoted, raw `r#"…"#`, byte), character literals, brackets, `:`
+//! and `,`, with comments and whitespace skipped. Nesting is tracked by
+//! the brackets; a struct's fields are the `name: value` pairs at depth 1
+//! of its parentheses, a list's items the comma-separated values at depth
+//! 1 of its brackets, and `Some(v)` stands for `v`.
 
 /// One step of a path into the file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,7 +31,7 @@ enum Tok<'a> {
     Other,
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct Token<'a> {
     tok: Tok<'a>,
     start: usize,
@@ -114,15 +115,13 @@ fn char_literal(bytes: &[u8], open: usize) -> usize {
     (i + 1).min(bytes.len())
 }
 
-/// Split RON text into tokens. Every token starts at a character boundary
-/// and every slice taken ends at one: the cuts are made only at ASCII
-/// bytes or at the end of the text, whatever the text (it need not be
-/// valid RON).
-fn tokenize(src: &str) -> Vec<Token<'_>> {
+/// The next token at or after byte `i`, skipping whitespace and comments,
+/// with the offset just past it; `None` at the end of the text. Every
+/// token starts at a character boundary and every slice taken ends at one:
+/// cuts are made only at ASCII bytes or at the end of the text, whatever
+/// the text (it need not be valid RON).
+fn next_token(src: &str, mut i: usize) -> Option<(Token<'_>, usize)> {
     let bytes = src.as_bytes();
-    let mut out = Vec::new();
-    let mut i = 0;
-    let mut push = |tok, start| out.push(Token { tok, start });
     while i < bytes.len() {
         let c = bytes[i];
         let start = i;
@@ -132,10 +131,9 @@ fn tokenize(src: &str) -> Vec<Token<'_>> {
             (b'b', Some(b'r')) => Some(i + 1),
             _ => None,
         };
+        let token = |tok, end| Some((Token { tok, start }, end));
         if let Some((end, from, to)) = raw_at.and_then(|r| raw_string(bytes, r)) {
-            push(Tok::Str(&src[from..to]), start);
-            i = end;
-            continue;
+            return token(Tok::Str(&src[from..to]), end);
         }
         match c {
             b' ' | b'\t' | b'\r' | b'\n' => i += 1,
@@ -164,22 +162,14 @@ fn tokenize(src: &str) -> Vec<Token<'_>> {
             }
             b'"' => {
                 let (end, content_end) = quoted(bytes, i);
-                push(Tok::Str(&src[start + 1..content_end]), start);
-                i = end;
+                return token(Tok::Str(&src[start + 1..content_end]), end);
             }
             b'b' if next == Some(b'"') => {
                 let (end, content_end) = quoted(bytes, i + 1);
-                push(Tok::Str(&src[start + 2..content_end]), start);
-                i = end;
+                return token(Tok::Str(&src[start + 2..content_end]), end);
             }
-            b'\'' => {
-                i = char_literal(bytes, i);
-                push(Tok::Other, start);
-            }
-            b'b' if next == Some(b'\'') => {
-                i = char_literal(bytes, i + 1);
-                push(Tok::Other, start);
-            }
+            b'\'' => return token(Tok::Other, char_literal(bytes, i)),
+            b'b' if next == Some(b'\'') => return token(Tok::Other, char_literal(bytes, i + 1)),
             c if c.is_ascii_alphabetic() || c == b'_' => {
                 // A raw identifier `r#name` is the identifier `name`.
                 let from = if c == b'r' && next == Some(b'#') {
@@ -187,119 +177,135 @@ fn tokenize(src: &str) -> Vec<Token<'_>> {
                 } else {
                     i
                 };
-                i = from;
-                while i < bytes.len() && (bytes[i].is_ascii_alphanumeric() || bytes[i] == b'_') {
-                    i += 1;
+                let mut end = from;
+                while end < bytes.len()
+                    && (bytes[end].is_ascii_alphanumeric() || bytes[end] == b'_')
+                {
+                    end += 1;
                 }
-                push(Tok::Ident(&src[from..i]), start);
+                return token(Tok::Ident(&src[from..end]), end);
             }
-            b'(' | b'[' | b'{' => {
-                i += 1;
-                push(Tok::Open, start);
-            }
-            b')' | b']' | b'}' => {
-                i += 1;
-                push(Tok::Close, start);
-            }
-            b',' => {
-                i += 1;
-                push(Tok::Comma, start);
-            }
-            b':' => {
-                i += 1;
-                push(Tok::Colon, start);
-            }
+            b'(' | b'[' | b'{' => return token(Tok::Open, i + 1),
+            b')' | b']' | b'}' => return token(Tok::Close, i + 1),
+            b',' => return token(Tok::Comma, i + 1),
+            b':' => return token(Tok::Colon, i + 1),
             _ => {
                 // Numbers, signs, `#!`, a lone `/`, other characters: one
                 // token per run up to the next ASCII delimiter.
-                i += 1;
-                while i < bytes.len() && !is_delimiter(bytes[i]) {
-                    i += 1;
+                let mut end = i + 1;
+                while end < bytes.len() && !is_delimiter(bytes[end]) {
+                    end += 1;
                 }
-                push(Tok::Other, start);
+                return token(Tok::Other, end);
             }
         }
     }
-    out
+    None
 }
 
-/// The children of the value starting at token `i`: `(key, value token)`.
-fn children<'a>(toks: &[Token<'a>], i: usize) -> Vec<(Option<&'a str>, usize)> {
-    let open = match (toks.get(i).map(|t| t.tok), toks.get(i + 1).map(|t| t.tok)) {
-        (Some(Tok::Open), _) => i,
-        (Some(Tok::Ident(_)), Some(Tok::Open)) => i + 1,
-        _ => return Vec::new(),
+/// The token at byte `i` (a token start) and the offset past it.
+fn token_at(src: &str, i: usize) -> Option<(Tok<'_>, usize)> {
+    next_token(src, i).map(|(t, end)| (t.tok, end))
+}
+
+/// The start of the child at `step` of the value whose first token starts
+/// at byte `at`: a struct's field by name, a list's or tuple's item by
+/// position. The children are the comma-separated entries at depth 1 of
+/// the value's brackets (after the name of a named struct or variant); a
+/// `name: value` entry is the field `name`. The scan stops at the child,
+/// so it reads no more of the text than the value up to it.
+fn child(src: &str, at: usize, step: Step<'_>) -> Option<usize> {
+    let mut i = match token_at(src, at)? {
+        (Tok::Open, end) => end,
+        (Tok::Ident(_), end) => match next_token(src, end)? {
+            (Token { tok: Tok::Open, .. }, end) => end,
+            _ => return None,
+        },
+        _ => return None,
     };
-    let mut out = Vec::new();
-    let mut depth = 0usize;
-    let mut item_start = Some(open + 1);
-    let mut j = open + 1;
-    while j < toks.len() {
-        match toks[j].tok {
-            Tok::Open => depth += 1,
-            Tok::Close if depth == 0 => break,
-            Tok::Close => depth -= 1,
-            Tok::Comma if depth == 0 => {
-                item_start = Some(j + 1);
-                j += 1;
-                continue;
-            }
-            _ => {}
+    let mut item = 0usize;
+    loop {
+        // At the start of an entry.
+        let (first, after_first) = next_token(src, i)?;
+        if first.tok == Tok::Close {
+            return None;
         }
-        if let Some(s) = item_start.take() {
-            if s < toks.len() && !matches!(toks[s].tok, Tok::Close) {
-                let key = match (toks[s].tok, toks.get(s + 1).map(|t| t.tok)) {
-                    (Tok::Ident(k) | Tok::Str(k), Some(Tok::Colon)) => Some(k),
-                    _ => None,
-                };
-                out.push(match key {
-                    Some(k) => (Some(k), s + 2),
-                    None => (None, s),
-                });
+        let key = match (first.tok, next_token(src, after_first)) {
+            (
+                Tok::Ident(k) | Tok::Str(k),
+                Some((
+                    Token {
+                        tok: Tok::Colon, ..
+                    },
+                    after_colon,
+                )),
+            ) => Some((k, after_colon)),
+            _ => None,
+        };
+        let value = match key {
+            Some((_, after_colon)) => next_token(src, after_colon).map(|(t, _)| t.start),
+            None => Some(first.start),
+        };
+        let found = match (step, key) {
+            (Step::Field(name), Some((k, _))) => k == name,
+            (Step::Item(n), _) => item == n,
+            _ => false,
+        };
+        if found {
+            return value;
+        }
+        // Skip to the comma that ends the entry, at depth 0.
+        let mut depth = 0usize;
+        i = first.start;
+        loop {
+            let (t, end) = next_token(src, i)?;
+            i = end;
+            match t.tok {
+                Tok::Open => depth += 1,
+                Tok::Close if depth == 0 => return None,
+                Tok::Close => depth -= 1,
+                Tok::Comma if depth == 0 => break,
+                _ => {}
             }
         }
-        j += 1;
+        item += 1;
     }
-    out
 }
 
-/// The first token of the top-level value (after any `#![enable(..)]`).
-fn root(toks: &[Token<'_>]) -> usize {
+/// The start of the top-level value (after any `#![enable(..)]`
+/// attributes).
+fn root(src: &str) -> Option<usize> {
     let mut i = 0;
-    while i < toks.len() && matches!(toks[i].tok, Tok::Other) {
+    loop {
+        let (t, end) = next_token(src, i)?;
+        if t.tok != Tok::Other {
+            return Some(t.start);
+        }
         // `#!` then a bracketed attribute.
-        i += 1;
-        if matches!(toks.get(i).map(|t| t.tok), Some(Tok::Open)) {
-            let mut depth = 0usize;
-            while i < toks.len() {
-                match toks[i].tok {
+        i = end;
+        if let Some((Token { tok: Tok::Open, .. }, mut j)) = next_token(src, i) {
+            let mut depth = 1usize;
+            while depth > 0 {
+                let (t, end) = next_token(src, j)?;
+                j = end;
+                match t.tok {
                     Tok::Open => depth += 1,
-                    Tok::Close => {
-                        depth -= 1;
-                        if depth == 0 {
-                            i += 1;
-                            break;
-                        }
-                    }
+                    Tok::Close => depth -= 1,
                     _ => {}
                 }
-                i += 1;
             }
+            i = j;
         }
     }
-    i
 }
 
 /// Step through `Some(…)` around a value (an optional field written with
 /// it), so that the path reaches the value inside.
-fn unwrap_some(toks: &[Token<'_>], at: usize) -> usize {
-    let mut at = at;
-    while let (Some(Tok::Ident("Some")), Some(Tok::Open)) =
-        (toks.get(at).map(|t| t.tok), toks.get(at + 1).map(|t| t.tok))
-    {
-        match children(toks, at).first() {
-            Some(&(None, inner)) if inner < toks.len() => at = inner,
-            _ => break,
+fn unwrap_some(src: &str, mut at: usize) -> usize {
+    while let Some((Tok::Ident("Some"), _)) = token_at(src, at) {
+        match child(src, at, Step::Item(0)) {
+            Some(inner) => at = inner,
+            None => break,
         }
     }
     at
@@ -308,25 +314,19 @@ fn unwrap_some(toks: &[Token<'_>], at: usize) -> usize {
 /// The byte offset of the value at `path`, or of the deepest part of the
 /// path that exists (so an error still lands near its cause). It is
 /// always a character boundary of `src`, at most `src.len()`, whatever
-/// the text.
+/// the text; the text is read once along the path, in `O(len)` time and
+/// constant memory.
 pub fn offset(src: &str, path: &[Step<'_>]) -> usize {
-    let toks = tokenize(src);
-    let mut at = root(&toks);
-    if at >= toks.len() {
+    let Some(mut at) = root(src) else {
         return 0;
-    }
-    for step in path {
-        let kids = children(&toks, unwrap_some(&toks, at));
-        let next = match step {
-            Step::Field(name) => kids.iter().find(|(k, _)| *k == Some(*name)).map(|c| c.1),
-            Step::Item(n) => kids.get(*n).map(|c| c.1),
-        };
-        match next {
-            Some(n) if n < toks.len() => at = n,
-            _ => break,
+    };
+    for &step in path {
+        match child(src, unwrap_some(src, at), step) {
+            Some(next) => at = next,
+            None => break,
         }
     }
-    toks[unwrap_some(&toks, at)].start
+    unwrap_some(src, at)
 }
 
 #[cfg(test)]

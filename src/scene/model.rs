@@ -24,7 +24,14 @@
 //! ```
 //!
 //! Vectors are RON tuples `(x, y, z)` in SI units (m, m/s, m/s²). Optional
-//! fields may be left out; the defaults are stated on each field.
+//! fields may be left out; the defaults are stated on each field. One that
+//! is given is written as its plain value — `rest: 1.0`, `at: (0.0, 1.0,
+//! 0.0)`, `rtol: 1e-8` — or, equally, as `Some(1.0)`:
+//!
+//! ```ron
+//! Spring(a: 0, b: 1, ks: 100.0, kd: 0.5, rest: 0.25),
+//! Fixed(particle: 0, at: (0.0, 1.0, 0.0)),
+//! ```
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
