@@ -232,7 +232,12 @@ fn overflowing_and_nan_numbers_are_refused_at_the_number() {
 fn subnormal_masses_are_refused() {
     for m in ["5e-324", "1e-310", "5.562684646268003e-309"] {
         let el = format!("        Particle(mass: {m}, x: (2.0, 0.0, 0.0)),");
-        let e = fails_at(&scene_with(&el), 7, m, "inverse 1/m is not finite");
+        let e = fails_at(
+            &scene_with(&el),
+            7,
+            m,
+            &format!("invalid mass {m}: its inverse 1/m is not finite"),
+        );
         assert_eq!(e.kind, SceneErrorKind::Invalid);
         assert!(e.expected.unwrap().contains("above 5.6e-309 kg"));
     }
@@ -438,9 +443,19 @@ fn tolerances_in_scene_files_control_the_adaptive_error() {
         ("rtol: 0.0", "0.0)", "invalid tolerance rtol = 0"),
         ("atol: -1e-9", "-1e-9", "invalid tolerance atol"),
         ("rtol: NaN", "NaN", "invalid tolerance rtol = NaN"),
+        ("rtol: 5e-324", "5e-324", "invalid tolerance rtol = 5e-324"),
+        (
+            "rtol: 2.2e-15",
+            "2.2e-15",
+            "invalid tolerance rtol = 2.2e-15",
+        ),
     ] {
         fails_at(&osc(tol), 1, token, words);
     }
+    // Just above ten units of round-off is accepted.
+    let min = phasespace::scene::build::RTOL_MIN;
+    assert_eq!(min, 10.0 * f64::EPSILON);
+    scene::from_str(&osc(&format!("rtol: {:e}", min * 1.01)), "ok.ron").unwrap();
 }
 
 // ----- size and depth ---------------------------------------------------

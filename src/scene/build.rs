@@ -206,7 +206,7 @@ fn check_inverse_mass(k: usize, mass: f64) -> Result<(), BuildError> {
     }
     Err(BuildError::new(
         vec![field("elements"), PathStep::Item(k), field("mass")],
-        format!("invalid mass {mass}: its inverse 1/m is not finite"),
+        format!("invalid mass {mass:?}: its inverse 1/m is not finite"),
         "a positive, finite mass (kg) whose inverse is finite (above 5.6e-309 kg)",
     ))
 }
@@ -282,6 +282,11 @@ fn check_distinct(
     Ok(())
 }
 
+/// The smallest relative tolerance of adaptive methods, `10 ε`
+/// (exclusive): below it no step can meet the tolerance in floating point,
+/// the bound Hairer's DOPRI5 and DOP853 enforce.
+pub const RTOL_MIN: f64 = 10.0 * f64::EPSILON;
+
 /// Check the scene's settings (duration, integrator) that need no system.
 fn check_settings(scene: &Scene) -> Result<(), BuildError> {
     if !(scene.duration.is_finite() && scene.duration > 0.0) {
@@ -313,16 +318,16 @@ fn check_settings(scene: &Scene) -> Result<(), BuildError> {
         if let Some(v) = value {
             let ok = v.is_finite()
                 && if name == "rtol" {
-                    v > 0.0 && v < 1.0
+                    v > RTOL_MIN && v < 1.0
                 } else {
                     v >= 0.0
                 };
             if !ok {
                 return Err(BuildError::new(
                     vec![field("integrator"), field(name)],
-                    format!("invalid tolerance {name} = {v}"),
+                    format!("invalid tolerance {name} = {v:?}"),
                     if name == "rtol" {
-                        "a relative tolerance in (0, 1)"
+                        "a relative tolerance in (2.2e-15, 1): above ten units of round-off"
                     } else {
                         "an absolute tolerance ≥ 0"
                     },

@@ -87,7 +87,8 @@ pub struct IntegratorSettings {
     /// The step (s), `> 0`: every step for fixed-step methods, the output
     /// interval of adaptive ones (which take their own internal steps).
     pub dt: f64,
-    /// Relative tolerance of adaptive methods (default 1e-6).
+    /// Relative tolerance of adaptive methods (default 1e-6), in
+    /// `(10 ε, 1)` with `ε` the machine epsilon (`10 ε ≈ 2.2e-15`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rtol: Option<f64>,
     /// Absolute tolerance of adaptive methods (default `rtol · 1e-3`).
