@@ -36,6 +36,13 @@ const CASE_LIMIT: Duration = Duration::from_secs(60);
 /// Steps taken on every system that builds.
 const STEPS: usize = 3;
 
+/// Longest step taken (s): the scene's `dt`, but never more than its
+/// duration or this. An adaptive method's output step of `1e300` s on a
+/// scene with a 1 s period needs ~`1e300` internal steps; refusing those is
+/// the runtime's step limit, tested with the runtime, not a property of
+/// the file.
+const MAX_STEP: f64 = 1.0;
+
 /// The bugs found in scene files, as the files that showed them.
 const REPRODUCERS: &[&str] = &[
     // A raw string ending in a backslash after an error of meaning, and a
@@ -293,7 +300,12 @@ fn check(bytes: &[u8]) -> Result<Outcome, String> {
         return Ok(Outcome::Built);
     };
     // A run never takes a step longer than itself.
-    let dt = loaded.scene.integrator.dt.min(loaded.scene.duration);
+    let dt = loaded
+        .scene
+        .integrator
+        .dt
+        .min(loaded.scene.duration)
+        .min(MAX_STEP);
     for k in 0..STEPS {
         let result = stepper.step(&mut sys, dt);
         if !finite(&sys) {
