@@ -33,8 +33,9 @@
 //!   `at: (0.0, 1.0, 0.0)`, `rtol: 1e-8` — or as `Some(1.0)`; leaving it
 //!   out, or `None`, gives its default (RON's `implicit_some` extension,
 //!   enabled for every scene file).
-//! - Values nest at most 128 deep (RON's recursion limit); deeper nesting
-//!   is an error at the level that exceeds it, not a stack overflow.
+//! - Nesting is bounded: a bracket the scene's types do not allow is an
+//!   error where it opens, and RON's recursion limit (128 levels) bounds
+//!   the parser's depth in any case, so no text overflows the stack.
 //!
 //! Every error, of any text, carries a position inside the file: a line
 //! from 1 to the number of lines, a column from 1 to one past the line's
