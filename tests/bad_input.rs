@@ -238,6 +238,7 @@ fn a_singular_force_is_refused_and_names_the_force() {
                 force,
                 particles,
                 time,
+                ..
             } => {
                 assert_eq!((force, particles), ("spring", vec![0, 1]), "{name}");
                 assert!((0.0..=1e-3).contains(&time), "{name}: time {time}");

@@ -52,6 +52,7 @@ fn refused_at(p: Vec3, offset: Vec3) {
             force,
             particles,
             time,
+            ..
         } => {
             assert_eq!(force, "distance");
             assert_eq!(particles, vec![a, b]);

@@ -33,7 +33,7 @@ pub use collide::{Colliding, ContactSettings, Friction, PlaneCollider, Policy};
 pub use constraint::{Constraint, ConstraintEval, ConstraintSecond};
 pub use control::{CircleMotor, Controller, Fixed};
 pub use energy::Energy;
-pub use error::SimError;
+pub use error::{Secs, SimError, Singularity, MIN_MASS};
 pub use force::{
     DampedSpring, Drag, EnergyForce, Force, ForceContext, ForceHandle, Gravity, MouseSpring,
     ParticleDrag,

@@ -76,12 +76,7 @@ impl ParticleSystem {
     /// returns its index.
     pub fn add_particle(&mut self, mass: f64, x: Vec3, v: Vec3) -> Result<usize, SimError> {
         let index = self.len();
-        if !(mass.is_finite() && mass > 0.0) {
-            return Err(SimError::InvalidMass {
-                particle: index,
-                mass,
-            });
-        }
+        check_mass(index, mass)?;
         check_state(index, "position", &x)?;
         check_state(index, "velocity", &v)?;
         self.mass.push(mass);
@@ -150,9 +145,7 @@ impl ParticleSystem {
     /// Set particle `i`'s mass (kg).
     pub fn set_mass(&mut self, i: usize, mass: f64) -> Result<(), SimError> {
         self.check_index("set_mass", i)?;
-        if !(mass.is_finite() && mass > 0.0) {
-            return Err(SimError::InvalidMass { particle: i, mass });
-        }
+        check_mass(i, mass)?;
         self.mass[i] = mass;
         if !self.controlled[i] {
             self.inv_mass[i] = 1.0 / mass;
@@ -183,10 +176,19 @@ impl ParticleSystem {
 
     // ----- controlled particles -----------------------------------------
 
-    /// Put particle `i` under `controller` (replacing any earlier one). The
-    /// particle moves to the controller's place at the current time.
+    /// Put particle `i` under `controller`. The particle moves to the
+    /// controller's place at the current time. A particle has at most one
+    /// controller: one already controlled is refused with
+    /// [`SimError::AlreadyControlled`] ([`release`](Self::release) it first).
     pub fn control(&mut self, i: usize, controller: impl Controller) -> Result<(), SimError> {
         self.check_index(controller.kind(), i)?;
+        if let Some((_, existing)) = self.controls.iter().find(|(p, _)| *p == i) {
+            return Err(SimError::AlreadyControlled {
+                particle: i,
+                existing: existing.kind(),
+                controller: controller.kind(),
+            });
+        }
         controller.validate()?;
         let k = controller.at(self.t);
         for (q, name) in [(&k.x, "position"), (&k.v, "velocity")] {
@@ -287,8 +289,15 @@ impl ParticleSystem {
     }
 
     fn check_force<F: Force>(&self, force: &F) -> Result<(), SimError> {
-        for &i in force.particles() {
+        let particles = force.particles();
+        for &i in particles {
             self.check_index(force.kind(), i)?;
+        }
+        if let Some(particle) = repeated(particles) {
+            return Err(SimError::RepeatedParticle {
+                force: force.kind(),
+                particle,
+            });
         }
         force.validate()
     }
@@ -779,6 +788,32 @@ impl ParticleSystem {
     }
 }
 
+/// Refuse a mass that is not positive and finite, or whose inverse is not
+/// finite (below [`MIN_MASS`](crate::MIN_MASS): the smaller subnormals).
+fn check_mass(particle: usize, mass: f64) -> Result<(), SimError> {
+    if mass.is_finite() && mass > 0.0 && (1.0 / mass).is_finite() {
+        Ok(())
+    } else {
+        Err(SimError::InvalidMass { particle, mass })
+    }
+}
+
+/// The first particle listed twice in `particles`, if any (the smallest
+/// such index for long lists).
+fn repeated(particles: &[usize]) -> Option<usize> {
+    if particles.len() <= 16 {
+        particles
+            .iter()
+            .enumerate()
+            .find(|(k, p)| particles[..*k].contains(p))
+            .map(|(_, p)| *p)
+    } else {
+        let mut sorted = particles.to_vec();
+        sorted.sort_unstable();
+        sorted.windows(2).find(|w| w[0] == w[1]).map(|w| w[0])
+    }
+}
+
 fn check_state(particle: usize, quantity: &'static str, q: &Vec3) -> Result<(), SimError> {
     if q.iter().all(|e| e.is_finite()) {
         Ok(())
@@ -860,15 +895,35 @@ fn check_forces(
     }
     let culprit = forces.find_culprit(ctx);
     Err(match culprit {
+        Some(crate::force::Culprit {
+            kind,
+            detail:
+                crate::Singularity::Crowded {
+                    tests,
+                    budget,
+                    occupancy,
+                    cutoff,
+                },
+            ..
+        }) => SimError::CrowdedGrid {
+            force: kind,
+            tests,
+            budget,
+            occupancy,
+            cutoff,
+            time: ctx.t,
+        },
         Some(c) => SimError::SingularForce {
             force: c.kind,
             particles: c.particles,
             time: ctx.t,
+            detail: c.detail,
         },
         None => SimError::SingularForce {
             force: "unknown",
             particles: Vec::new(),
             time: ctx.t,
+            detail: crate::Singularity::Unknown,
         },
     })
 }

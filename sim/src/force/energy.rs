@@ -158,6 +158,42 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
         &self.particles
     }
 
+    /// The first of `C`, `J`, `Ċ` (the force's factors) that is not
+    /// finite, else of the second derivatives `H` and `∂Ċ/∂x`.
+    fn singularity(&self, ctx: &ForceContext) -> (Option<Vec<usize>>, crate::Singularity) {
+        let (x, v) = self.gather(ctx);
+        let e = self.constraint.eval(&x, &v, ctx.t);
+        let finite = |s: &[f64]| s.iter().all(|e| e.is_finite());
+        let jac_finite = e
+            .jac
+            .iter()
+            .all(|row| row.iter().all(|g| finite(g.as_slice())));
+        let quantity = if !finite(&e.c) {
+            Some("C")
+        } else if !jac_finite {
+            Some("J")
+        } else if !finite(&e.cdot) {
+            Some("Ċ")
+        } else {
+            let (_, second) = self.constraint.eval_second(&x, &v, ctx.t);
+            let hess_finite = second
+                .hess
+                .iter()
+                .flatten()
+                .flatten()
+                .all(|m| finite(m.as_slice()));
+            if !hess_finite {
+                Some("H")
+            } else if !second.is_finite() {
+                Some("∂Ċ/∂x")
+            } else {
+                None
+            }
+        };
+        let detail = quantity.map_or(crate::Singularity::Unknown, crate::Singularity::Quantity);
+        (None, detail)
+    }
+
     fn validate(&self) -> Result<(), SimError> {
         error::check_non_negative(C::NAME, "ks", self.ks)?;
         error::check_non_negative(C::NAME, "kd", self.kd)?;

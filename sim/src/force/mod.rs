@@ -29,10 +29,11 @@ pub use drag::{Drag, ParticleDrag};
 pub use energy::EnergyForce;
 pub use gravity::Gravity;
 pub use mouse::MouseSpring;
+pub(crate) use set::Culprit;
 pub use set::{ForceHandle, ForceSet};
 pub use spring::DampedSpring;
 
-use crate::{SimError, Vec3};
+use crate::{SimError, Singularity, Vec3};
 use nalgebra::Matrix3;
 
 /// What a force may read during an evaluation: the state and the clock.
@@ -145,6 +146,15 @@ pub trait Force: Clone + Send + Sync + 'static {
     /// Add this force's Jacobian blocks to `sink`. Forces without a
     /// dependence on state add nothing (the default).
     fn add_jacobians(&self, _ctx: &ForceContext, _mode: Stiffness, _sink: &mut dyn JacobianSink) {}
+
+    /// Why this force's contribution at `ctx` is not finite; called only
+    /// after [`apply`](Force::apply) gave a non-finite force (a slow path
+    /// for the error message). Returns the particles to name (`None`: the
+    /// force's own [`particles`](Force::particles); a pair force names the
+    /// pair) and what is known of the cause. The default knows nothing.
+    fn singularity(&self, _ctx: &ForceContext) -> (Option<Vec<usize>>, Singularity) {
+        (None, Singularity::Unknown)
+    }
 
     /// Whether [`add_jacobians`](Force::add_jacobians) is implemented. An
     /// implicit integrator refuses a scene holding a state-dependent force

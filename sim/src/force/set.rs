@@ -173,6 +173,37 @@ pub struct PotentialSums {
 pub(crate) struct Culprit {
     pub kind: &'static str,
     pub particles: Vec<usize>,
+    pub detail: crate::Singularity,
+}
+
+/// Inputs beyond this magnitude make a force overflow without any singular
+/// point of its law: squares of them exceed `f64::MAX`.
+const OVERFLOW_INPUT: f64 = 3.273390607896142e150; // 2⁵⁰⁰
+
+/// The culprit `force` (whose contribution is not finite), with its cause:
+/// an overflow when the inputs of the particles it names are beyond
+/// [`OVERFLOW_INPUT`], else what the force says.
+fn culprit_of<F: Force>(force: &F, ctx: &ForceContext) -> Culprit {
+    let (named, detail) = force.singularity(ctx);
+    let particles = named.unwrap_or_else(|| force.particles().to_vec());
+    let inputs: Box<dyn Iterator<Item = usize>> = if particles.is_empty() {
+        Box::new(0..ctx.x.len())
+    } else {
+        Box::new(particles.iter().copied())
+    };
+    let magnitude = inputs
+        .flat_map(|i| ctx.x[i].iter().chain(ctx.v[i].iter()).map(|e| e.abs()))
+        .fold(0.0, f64::max);
+    let detail = if magnitude > OVERFLOW_INPUT {
+        crate::Singularity::Overflow { magnitude }
+    } else {
+        detail
+    };
+    Culprit {
+        kind: force.kind(),
+        particles,
+        detail,
+    }
 }
 
 trait ErasedGroup: Send + Sync {
@@ -233,10 +264,7 @@ impl<F: Force> ErasedGroup for Group<F> {
                 force.particles().iter().all(finite)
             };
             if !ok {
-                return Some(Culprit {
-                    kind: force.kind(),
-                    particles: force.particles().to_vec(),
-                });
+                return Some(culprit_of(force, ctx));
             }
             if force.particles().is_empty() {
                 scratch.fill(Vec3::zeros());

@@ -30,8 +30,26 @@
 //! force is zero up to the rounding of the sums, and momentum is conserved.
 //!
 //! Buffers live in the group's cache ([`PairCache`]); after the first
-//! evaluation nothing is allocated unless the scene grows. A scene without
-//! a `PairForce` has no such group and builds no grid.
+//! evaluation nothing is allocated unless the scene grows. The energy and
+//! the Jacobians ([`Force::potential_energy`], [`Force::add_jacobians`])
+//! rebuild a grid kept in the force itself, which allocates nothing once
+//! warm either. A scene without a `PairForce` has no such group and builds
+//! no grid.
+//!
+//! # Bounded work
+//!
+//! A visit tests [`SpatialGrid::candidate_tests`] pairs, `m²/2` for a cell
+//! of `m` particles: particles piled up on one point cost a quadratic
+//! search that no cell size avoids (they all interact). Before visiting,
+//! the force compares the count with its budget,
+//!
+//! ```text
+//! tests ≤ max(PAIR_TESTS_FLOOR, PAIR_TESTS_PER_PARTICLE · n)     (2²⁷, 512 n)
+//! ```
+//!
+//! (a scene at bounded density tests about `14 m̄` pairs per particle, `m̄`
+//! the mean occupancy of a cell); over it, the evaluation is refused with
+//! [`SimError::CrowdedGrid`] naming the count and the crowded cell.
 
 use super::brute::{for_each_pair_brute, PairFinder};
 use super::grid::{check_cutoff, Slab, SpatialGrid};
@@ -39,8 +57,53 @@ use super::pair::{Pair, PairJacobian, PairLaw};
 use super::threads::{self, BLOCK, PARALLEL_MIN};
 use crate::force::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
 use crate::parallel::{self, Par};
-use crate::{error, SimError, Vec3};
+use crate::{error, SimError, Singularity, Vec3};
 use nalgebra::Matrix3;
+use std::sync::Mutex;
+
+/// Candidate pair tests per particle a [`PairForce`] accepts before it
+/// refuses an evaluation (module docs, "Bounded work").
+pub const PAIR_TESTS_PER_PARTICLE: u64 = 512;
+
+/// Candidate pair tests a [`PairForce`] always accepts, whatever the
+/// number of particles: 2²⁷, a fraction of a second.
+pub const PAIR_TESTS_FLOOR: u64 = 1 << 27;
+
+/// The budget of candidate tests for `n` particles.
+fn pair_budget(n: usize) -> u64 {
+    PAIR_TESTS_FLOOR.max(PAIR_TESTS_PER_PARTICLE.saturating_mul(n as u64))
+}
+
+/// `Some((tests, budget))` when the grid's search is over its budget.
+fn over_budget(grid: &SpatialGrid) -> Option<(u64, u64)> {
+    let budget = pair_budget(grid.order.len());
+    let tests = grid.candidate_tests();
+    (tests > budget).then_some((tests, budget))
+}
+
+/// A grid kept inside a force for the evaluations that cannot reach the
+/// group's cache (energy and Jacobians take `&self`). Cloning gives an
+/// empty one; it takes no part in comparisons.
+#[derive(Default)]
+struct GridScratch(Mutex<SpatialGrid>);
+
+impl Clone for GridScratch {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl PartialEq for GridScratch {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for GridScratch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("GridScratch")
+    }
+}
 
 /// A pair law acting on every pair of particles (or of a subset) closer
 /// than the law's cutoff.
@@ -68,6 +131,7 @@ pub struct PairForce<L> {
     pub damping: f64,
     /// How pairs are found: the grid (default) or brute force.
     pub finder: PairFinder,
+    scratch: GridScratch,
 }
 
 impl<L: PairLaw> PairForce<L> {
@@ -78,6 +142,7 @@ impl<L: PairLaw> PairForce<L> {
             particles: Vec::new(),
             damping: 0.0,
             finder: PairFinder::default(),
+            scratch: GridScratch::default(),
         }
     }
 
@@ -121,8 +186,15 @@ impl<L: PairLaw> PairForce<L> {
     }
 
     /// Every pair within the cutoff as a [`Pair`] (with `a < b`), in the
-    /// finder's order (builds a grid: allocates; for energy and Jacobians).
-    fn for_each_pair(&self, ctx: &ForceContext, mut visit: impl FnMut(usize, usize, &Pair)) {
+    /// finder's order (for energy, Jacobians and diagnosis), on the grid
+    /// kept in the force (a fresh one if another thread holds it).
+    /// Returns `Err((tests, budget))`, visiting nothing, when the grid's
+    /// search is over its budget.
+    fn for_each_pair(
+        &self,
+        ctx: &ForceContext,
+        mut visit: impl FnMut(usize, usize, &Pair),
+    ) -> Result<(), (u64, u64)> {
         let read_v = self.reads_velocity();
         let to_pair = |a: usize, b: usize, d: Vec3, r2: f64| {
             let pair = Pair {
@@ -138,20 +210,29 @@ impl<L: PairLaw> PairForce<L> {
         };
         match self.finder {
             PairFinder::Grid => {
-                let mut grid = SpatialGrid::new();
+                let mut fresh = None;
+                let mut held = self.scratch.0.try_lock();
+                let grid = match held.as_deref_mut() {
+                    Ok(grid) => grid,
+                    Err(_) => fresh.insert(SpatialGrid::new()),
+                };
                 grid.rebuild(Par::SEQUENTIAL, ctx.x, None, self.subset(), self.cutoff());
+                if let Some(over) = over_budget(grid) {
+                    return Err(over);
+                }
                 grid.for_each_pair(to_pair);
             }
             PairFinder::BruteForce => {
                 for_each_pair_brute(ctx.x, &self.particles, self.cutoff(), to_pair)
             }
         }
+        Ok(())
     }
 
     /// The brute-force evaluation: pairs in selection order, added directly.
     fn evaluate_brute(&self, ctx: &ForceContext, f: &mut [Vec3]) {
         let c = self.damping;
-        self.for_each_pair(ctx, |a, b, pair| {
+        let _all_visited = self.for_each_pair(ctx, |a, b, pair| {
             let [mut fa, mut fb] = self.law.forces(pair);
             if c > 0.0 {
                 let g = line_damping(pair, c);
@@ -173,6 +254,14 @@ impl<L: PairLaw> PairForce<L> {
         let v = read_v.then_some(ctx.v);
         grid.rebuild(par, ctx.x, v, self.subset(), self.cutoff());
         let n = grid.order.len();
+        if over_budget(grid).is_some() {
+            // Refused: a non-finite force, which the system's check turns
+            // into `SimError::CrowdedGrid` (see `singularity`).
+            for &k in &grid.order {
+                f[k as usize] = Vec3::repeat(f64::NAN);
+            }
+            return;
+        }
         let order = &grid.order;
         acc.resize(n, Vec3::zeros());
         carry.resize(n, Vec3::zeros());
@@ -390,12 +479,52 @@ impl<L: PairLaw> Force for PairForce<L> {
             return 0.0;
         }
         let mut sum = 0.0;
-        self.for_each_pair(ctx, |_, _, pair| sum += self.law.potential(pair));
-        sum
+        match self.for_each_pair(ctx, |_, _, pair| sum += self.law.potential(pair)) {
+            Ok(()) => sum,
+            // Refused as the forces are: not a number.
+            Err(_) => f64::NAN,
+        }
+    }
+
+    /// The first pair (in the finder's order) whose force is not finite,
+    /// with its distance; or the refusal of a crowded grid.
+    fn singularity(&self, ctx: &ForceContext) -> (Option<Vec<usize>>, Singularity) {
+        let c = self.damping;
+        let mut first = None;
+        let visited = self.for_each_pair(ctx, |a, b, pair| {
+            if first.is_some() {
+                return;
+            }
+            let [mut fa, mut fb] = self.law.forces(pair);
+            if c > 0.0 {
+                let g = line_damping(pair, c);
+                fa += g;
+                fb -= g;
+            }
+            if !(fa.iter().chain(fb.iter()).all(|e| e.is_finite())) {
+                first = Some((a, b, pair.r2.sqrt()));
+            }
+        });
+        if let Err((tests, budget)) = visited {
+            let mut grid = SpatialGrid::new();
+            grid.rebuild(Par::SEQUENTIAL, ctx.x, None, self.subset(), self.cutoff());
+            let detail = Singularity::Crowded {
+                tests,
+                budget,
+                occupancy: grid.stats().max_occupancy,
+                cutoff: self.cutoff(),
+            };
+            return (Some(Vec::new()), detail);
+        }
+        match first {
+            Some((a, b, distance)) => (Some(vec![a, b]), Singularity::Pair { distance }),
+            None => (Some(Vec::new()), Singularity::Unknown),
+        }
     }
 
     fn add_jacobians(&self, ctx: &ForceContext, mode: Stiffness, sink: &mut dyn JacobianSink) {
-        self.for_each_pair(ctx, |a, b, pair| {
+        // A crowded grid adds nothing: its forces are refused already.
+        let _all_visited = self.for_each_pair(ctx, |a, b, pair| {
             let Some(mut jac) = self.law.jacobian(pair, mode) else {
                 return;
             };

@@ -261,6 +261,21 @@ impl SpatialGrid {
         }
     }
 
+    /// The number of candidate pairs a visit tests (the work of
+    /// [`for_each_pair`](Self::for_each_pair)): for each cell of `m`
+    /// particles, `m (m − 1)/2` pairs within it and `m` times the particles
+    /// of its forward neighbours. `O(cells)`.
+    pub fn candidate_tests(&self) -> u64 {
+        self.cells
+            .iter()
+            .map(|c| {
+                let m = u64::from(c.end - c.start);
+                let rows: u64 = c.rows.iter().map(|r| u64::from(r.hi - r.lo)).sum();
+                m * m.saturating_sub(1) / 2 + m * (u64::from(c.tail - c.end) + rows)
+            })
+            .sum()
+    }
+
     /// The pairs within the cutoff as `(a, b)` with `a < b`, in the grid's
     /// order (allocates; for tests and tools).
     pub fn pairs(&self) -> Vec<(usize, usize)> {

@@ -79,7 +79,7 @@ pub mod threads;
 
 pub use brute::{brute_force_pairs, for_each_pair_brute, PairFinder};
 pub use constraint_pair::ConstraintPair;
-pub use force::{PairCache, PairForce};
+pub use force::{PairCache, PairForce, PAIR_TESTS_FLOOR, PAIR_TESTS_PER_PARTICLE};
 pub use grid::{GridStats, SpatialGrid};
 pub use laws::{LennardJones, ShortRangeAttraction, SoftRepulsion};
 pub use long_range::{GravityCache, MutualGravity};

@@ -87,6 +87,13 @@ impl Force for DampedSpring {
         &self.particles
     }
 
+    /// Eq. 1 divides by `|l|`: name the distance.
+    fn singularity(&self, ctx: &ForceContext) -> (Option<Vec<usize>>, crate::Singularity) {
+        let [a, b] = self.particles;
+        let distance = (ctx.x[a] - ctx.x[b]).norm();
+        (None, crate::Singularity::Pair { distance })
+    }
+
     fn validate(&self) -> Result<(), SimError> {
         error::check_non_negative("spring", "rest length", self.rest)?;
         error::check_non_negative("spring", "ks", self.ks)?;
