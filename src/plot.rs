@@ -109,6 +109,25 @@ fn err(e: impl std::fmt::Display) -> String {
 
 /// Draw `chart` into the SVG file `path`.
 pub fn line_chart(path: &Path, chart: &LineChart) -> Result<(), String> {
+    line_chart_marked(path, chart, &Marks::default())
+}
+
+/// What a work-precision chart adds to a line chart: hollow markers for
+/// some points and a shaded floor.
+#[derive(Clone, Debug, Default)]
+pub struct Marks {
+    /// `hollow[i][k]`: draw point `k` of series `i` as a hollow marker
+    /// (missing entries are filled).
+    pub hollow: Vec<Vec<bool>>,
+    /// Shade the band below this y value (data units), labelled `floor_label`.
+    pub floor: Option<f64>,
+    /// Legend text of the shaded band.
+    pub floor_label: String,
+}
+
+/// Draw `chart` with `marks` into the SVG file `path`. The axes span the
+/// points given (and the floor), so the caller decides what is drawn.
+pub fn line_chart_marked(path: &Path, chart: &LineChart, marks: &Marks) -> Result<(), String> {
     let pts: Vec<Vec<(f64, f64)>> = chart
         .series
         .iter()
@@ -120,7 +139,8 @@ pub fn line_chart(path: &Path, chart: &LineChart) -> Result<(), String> {
         })
         .collect();
     let (x0, x1) = range(pts.iter().flatten().map(|p| p.0));
-    let (y0, y1) = range(pts.iter().flatten().map(|p| p.1));
+    let floor = marks.floor.and_then(|f| axis(f, chart.log_y));
+    let (y0, y1) = range(pts.iter().flatten().map(|p| p.1).chain(floor));
     let root = SVGBackend::new(path, (760, 480)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let mut c = ChartBuilder::on(&root)
@@ -139,6 +159,16 @@ pub fn line_chart(path: &Path, chart: &LineChart) -> Result<(), String> {
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(err)?;
+    if let Some(f) = floor {
+        let band = RGBColor(200, 200, 200).mix(0.5);
+        c.draw_series(std::iter::once(Rectangle::new(
+            [(x0, y0), (x1, f.min(y1))],
+            band.filled(),
+        )))
+        .map_err(err)?
+        .label(marks.floor_label.as_str())
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], band.filled()));
+    }
     for (i, (s, p)) in chart.series.iter().zip(&pts).enumerate() {
         let col = color(i);
         c.draw_series(LineSeries::new(p.iter().copied(), col.stroke_width(2)))
@@ -146,8 +176,25 @@ pub fn line_chart(path: &Path, chart: &LineChart) -> Result<(), String> {
             .label(s.label.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
         if s.markers {
-            c.draw_series(p.iter().map(|&q| Circle::new(q, 3, col.filled())))
-                .map_err(err)?;
+            // Hollow flags follow the series' points, skipping those the
+            // axes could not show (as `pts` does).
+            let flags: Vec<bool> = s
+                .points
+                .iter()
+                .enumerate()
+                .filter(|(_, &(x, y))| {
+                    axis(x, chart.log_x).is_some() && axis(y, chart.log_y).is_some()
+                })
+                .map(|(k, _)| marks.hollow.get(i).and_then(|h| h.get(k)).copied() == Some(true))
+                .collect();
+            c.draw_series(p.iter().zip(flags).map(|(&q, hollow)| {
+                if hollow {
+                    Circle::new(q, 4, col.stroke_width(2))
+                } else {
+                    Circle::new(q, 3, col.filled())
+                }
+            }))
+            .map_err(err)?;
         }
     }
     c.configure_series_labels()

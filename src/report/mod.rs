@@ -14,8 +14,10 @@
 //! Everything goes into one folder: `report.md`, one SVG per plot and a CSV
 //! of every measured point.
 
+pub mod conditioning;
 pub mod extreme;
 pub mod leaves_out;
+pub mod machine;
 pub mod problems;
 pub mod stability;
 pub mod study;
@@ -50,6 +52,8 @@ pub struct Config {
     /// Fraction of each extreme scene's duration simulated (1 in the
     /// reports; tests take less).
     pub extreme_time: f64,
+    /// Random draws of the conditioning study ([`conditioning`]).
+    pub conditioning_draws: usize,
 }
 
 fn logspace(a: f64, b: f64, per_decade: usize) -> Vec<f64> {
@@ -73,6 +77,7 @@ impl Config {
             chain: 20,
             cost_steps: (300, 3),
             extreme_time: 1.0,
+            conditioning_draws: 3,
         }
     }
 
@@ -89,6 +94,7 @@ impl Config {
             chain: 20,
             cost_steps: (2000, 5),
             extreme_time: 1.0,
+            conditioning_draws: 3,
         }
     }
 
@@ -105,6 +111,7 @@ impl Config {
             chain: 5,
             cost_steps: (10, 1),
             extreme_time: 0.02,
+            conditioning_draws: 2,
         }
     }
 }
@@ -165,56 +172,83 @@ pub fn sweep(
         .collect()
 }
 
-/// CSV of points.
+/// CSV of points: one row per run, with its status and why.
 pub fn points_csv(points: &[Point]) -> String {
-    let mut s =
-        String::from("problem,integrator,dt,rtol,max_error,median_wall_s,evaluations,finished\n");
+    let mut s = String::from(
+        "problem,integrator,dt,rtol,atol,max_error,final_error,median_wall_s,min_wall_s,evaluations,finished,status,reason\n",
+    );
     for p in points {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             p.problem,
             p.integrator,
             p.dt.map_or(String::new(), |d| d.to_string()),
             p.rtol.map_or(String::new(), |d| d.to_string()),
+            p.rtol.map_or(String::new(), |d| (d * 1e-3).to_string()),
             p.error,
+            p.final_error,
             p.wall,
+            p.wall_min,
             p.evaluations,
-            p.finished
+            p.finished,
+            p.status.as_str(),
+            p.reason.replace(',', ";")
         );
     }
     s
 }
 
-/// The two work-precision plots of one problem; returns their file names.
+/// The two work-precision plots of one problem; returns their file names
+/// and the markdown under them. Only `ok` (filled) and `below-reference`
+/// (hollow) points are drawn, over the reference's floor (shaded, the
+/// reference's stated accuracy × 10); the axes span them alone. The other
+/// runs are listed under the plot with their reason, and a method with no
+/// `ok` point is named.
 pub fn work_precision_plots(
     dir: &Path,
     problem: &str,
     points: &[Point],
-) -> Result<[String; 2], String> {
+    reference_accuracy: f64,
+) -> Result<([String; 2], String), String> {
     let mut names: Vec<&str> = Vec::new();
     for p in points {
         if !names.contains(&p.integrator.as_str()) {
             names.push(&p.integrator);
         }
     }
+    let drawn = |n: &str| -> Vec<&Point> {
+        points
+            .iter()
+            .filter(|p| p.integrator == n && p.status.plotted())
+            .collect()
+    };
     let series = |cost: &dyn Fn(&Point) -> f64| -> Vec<Series> {
         names
             .iter()
             .map(|n| Series {
                 label: n.to_string(),
-                points: points
-                    .iter()
-                    .filter(|p| p.integrator == *n && p.finished)
-                    .map(|p| (cost(p), p.error))
-                    .collect(),
+                points: drawn(n).iter().map(|p| (cost(p), p.error)).collect(),
                 markers: true,
             })
             .collect()
     };
+    let marks = plot::Marks {
+        hollow: names
+            .iter()
+            .map(|n| {
+                drawn(n)
+                    .iter()
+                    .map(|p| p.status == study::Status::BelowReference)
+                    .collect()
+            })
+            .collect(),
+        floor: Some(10.0 * reference_accuracy),
+        floor_label: "reference floor (10× its accuracy)".into(),
+    };
     let time = format!("work-precision-{problem}-time.svg");
     let evals = format!("work-precision-{problem}-evaluations.svg");
-    plot::line_chart(
+    plot::line_chart_marked(
         &dir.join(&time),
         &LineChart {
             title: format!("{problem}: max position error against median wall time"),
@@ -224,8 +258,9 @@ pub fn work_precision_plots(
             log_y: true,
             series: series(&|p| p.wall.max(1e-7)),
         },
+        &marks,
     )?;
-    plot::line_chart(
+    plot::line_chart_marked(
         &dir.join(&evals),
         &LineChart {
             title: format!("{problem}: max position error against force evaluations"),
@@ -235,12 +270,49 @@ pub fn work_precision_plots(
             log_y: true,
             series: series(&|p| p.evaluations as f64),
         },
+        &marks,
     )?;
-    Ok([time, evals])
+    Ok(([time, evals], excluded_text(points)))
 }
 
-/// Measured orders per integrator of one problem's points.
-pub fn orders(points: &[Point]) -> Vec<(String, Option<f64>)> {
+/// The markdown list of the runs a plot leaves out, and of the methods
+/// without an `ok` run.
+pub fn excluded_text(points: &[Point]) -> String {
+    let mut md = String::new();
+    let left: Vec<&Point> = points.iter().filter(|p| !p.status.plotted()).collect();
+    if !left.is_empty() {
+        let _ = writeln!(md, "Not plotted ({} runs):\n", left.len());
+        for p in left {
+            let _ = writeln!(
+                md,
+                "- {} {}: **{}**, {}",
+                p.integrator,
+                study::setting_label(p),
+                p.status.as_str(),
+                p.reason
+            );
+        }
+        let _ = writeln!(md);
+    }
+    let mut names: Vec<&str> = Vec::new();
+    for p in points {
+        if !names.contains(&p.integrator.as_str()) {
+            names.push(&p.integrator);
+        }
+    }
+    for n in names {
+        if !points
+            .iter()
+            .any(|p| p.integrator == n && p.status == study::Status::Ok)
+        {
+            let _ = writeln!(md, "**{n} has no `ok` run on this problem.**\n");
+        }
+    }
+    md
+}
+
+/// The order verdict per integrator of one problem's (classified) points.
+pub fn orders(points: &[Point]) -> Vec<(String, study::OrderVerdict)> {
     let mut names: Vec<String> = Vec::new();
     for p in points {
         if !names.contains(&p.integrator) {
@@ -255,9 +327,18 @@ pub fn orders(points: &[Point]) -> Vec<(String, Option<f64>)> {
                 .filter(|p| p.integrator == n)
                 .cloned()
                 .collect();
-            (n, study::measured_order(&mine))
+            (n, study::order_verdict(&mine))
         })
         .collect()
+}
+
+/// The markdown of a problem's reference: its method, the independent
+/// check, and their difference (the stated accuracy).
+pub fn reference_text(problem: &Problem) -> String {
+    format!(
+        "Reference: {}. Independent check: {}. Largest difference over the output times: **{:.2e} m** — the reference's stated accuracy;          errors within 10× of it are `below-reference`. Scale: {:.3} m (an error above it is `diverged`).\n",
+        problem.reference_kind, problem.reference_check, problem.reference_accuracy, problem.scale
+    )
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> Result<PathBuf, String> {
@@ -369,6 +450,7 @@ pub fn general(
 ) -> Result<PathBuf, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let started = std::time::Instant::now();
+    let load_before = machine::load_average();
     let mut md = String::new();
     let _ = writeln!(md, "# phasespace report\n");
     let _ = writeln!(
@@ -402,24 +484,44 @@ pub fn general(
     let bar = progress(show_progress, total);
     let mut all_points = Vec::new();
     let mut order_rows = Vec::new();
+    let mut cond_csv = String::from("problem,t,separation,growth\n");
     for (problem, s) in &problems {
-        let points = sweep(problem, s, config.repeats, &bar);
-        let [time, evals] = work_precision_plots(dir, &problem.name, &points)?;
+        let mut points = sweep(problem, s, config.repeats, &bar);
+        study::classify(&mut points, problem.scale, problem.reference_accuracy);
+        let ([time, evals], excluded) =
+            work_precision_plots(dir, &problem.name, &points, problem.reference_accuracy)?;
         let _ = writeln!(
             md,
-            "### {} (reference: {})\n\n![]({time})\n![]({evals})\n",
-            problem.name, problem.reference_kind
+            "### {}\n\n{}\n![]({time})\n![]({evals})\n\nFilled: `ok`; hollow: `below-reference`; grey band: the reference's floor.\n\n{excluded}",
+            problem.name,
+            reference_text(problem)
         );
+        let c = conditioning::measure(
+            problem,
+            &Setting::Adaptive {
+                name: "dop853".into(),
+                rtol: 1e-12,
+            },
+            1e-10,
+            config.conditioning_draws,
+        );
+        let _ = writeln!(md, "Conditioning: {}\n", c.describe(1e-6));
+        for (t, sep) in &c.separation {
+            let _ = writeln!(cond_csv, "{},{t},{sep},{}", problem.name, sep / c.perturbation);
+        }
         for (name, order) in orders(&points) {
             order_rows.push((problem.name.clone(), name, order));
         }
         all_points.extend(points);
     }
+    write(dir, "conditioning.csv", &cond_csv)?;
     write(dir, "work-precision.csv", &points_csv(&all_points))?;
     let _ = writeln!(md, "### Measured order of convergence\n");
     let _ = writeln!(
         md,
-        "Slope of log error against log dt (fixed step) or minus the slope against log evaluations (adaptive), over points with error in [1e-11, 1e-1].\n"
+        "From `ok` runs only. Fixed step: the local order `ln(e(h)/e(h/2))/ln 2` of each halving (in brackets, coarse to fine), and the order when the last two agree within ±0.3 (`settled`). \
+         Adaptive: minus the slope of log error against log evaluations, and the slope of log error against log rtol; `stability-bound` when the evaluations stay within 2× across two or more decades of rtol \
+         (the step is set by stability, not accuracy, and no order is measured). No order outside [0.5, 12] is given without a label.\n"
     );
     let mut names: Vec<String> = Vec::new();
     for (_, n, _) in &order_rows {
@@ -432,21 +534,31 @@ pub fn general(
         let _ = write!(md, " {} |", p.name);
     }
     let _ = writeln!(md, "\n|---|{}", "---|".repeat(problems.len()));
-    let mut order_csv = String::from("problem,integrator,measured_order\n");
+    let mut order_csv =
+        String::from("problem,integrator,order,label,local_orders,error_vs_rtol_slope\n");
     for n in &names {
         let _ = write!(md, "| {n} |");
         for (p, _) in &problems {
             let o = order_rows
                 .iter()
                 .find(|(q, m, _)| *q == p.name && m == n)
-                .and_then(|r| r.2);
-            let _ = write!(md, " {} |", o.map_or("—".into(), |o| format!("{o:.2}")));
-            let _ = writeln!(
-                order_csv,
-                "{},{n},{}",
-                p.name,
-                o.map_or(String::new(), |o| o.to_string())
-            );
+                .map(|r| &r.2);
+            let _ = write!(md, " {} |", o.map_or("—".into(), |o| o.cell()));
+            if let Some(o) = o {
+                let _ = writeln!(
+                    order_csv,
+                    "{},{n},{},{},{},{}",
+                    p.name,
+                    o.order.map_or(String::new(), |v| v.to_string()),
+                    o.label,
+                    o.local
+                        .iter()
+                        .map(|v| format!("{v:.3}"))
+                        .collect::<Vec<_>>()
+                        .join(" "),
+                    o.rtol_slope.map_or(String::new(), |v| v.to_string())
+                );
+            }
         }
         let _ = writeln!(md);
     }
@@ -565,7 +677,8 @@ pub fn general(
     }
     let _ = writeln!(
         md,
-        "\nReport computed in {:.1} s.",
+        "\n{}\n\nReport computed in {:.1} s.",
+        machine::header(&load_before),
         started.elapsed().as_secs_f64()
     );
     write(dir, "report.md", &md)

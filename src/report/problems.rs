@@ -1,11 +1,16 @@
 //! The report's problems with independent references.
 //!
-//! | problem | reference |
-//! |---|---|
-//! | `oscillator` | closed form (shared/scenes §2), 1000 output times on `[0, 10]` |
-//! | `projectile-drag` | closed form `x(t) = x₀ + v∞ t + (v₀ − v∞) τ (1 − e^{−t/τ})`, `τ = m/k`, `v∞ = g τ` |
-//! | `pendulum` | the standard `distance` constraint (`ks = 10⁴`), against DOP853 at `rtol = 10⁻¹³` |
-//! | `cloth-N` | the cloth-N scene (shared/scenes §1), against RK4 at a 16× finer step |
+//! | problem | reference | independent check |
+//! |---|---|---|
+//! | `oscillator` | closed form, 1000 output times on `[0, 10]` | DOP853, `rtol = 10⁻¹³` |
+//! | `projectile-drag` | closed form `x(t) = x₀ + v∞ t + (v₀ − v∞) τ (1 − e^{−t/τ})`, `τ = m/k`, `v∞ = g τ` | DOP853, `rtol = 10⁻¹³` |
+//! | `pendulum` | the standard `distance` constraint (`ks = 10⁴`), DOP853 at `rtol = 10⁻¹³` | RK4 at `h` and `h/2` Richardson-extrapolated |
+//! | `cloth-N` | the cloth-N scene, RK4 at a fine step | DOP853, `rtol = 10⁻¹²` |
+//!
+//! Richardson extrapolation of RK4 (order 4) from steps `h` and `h/2`:
+//! `x* = (16 x_{h/2} − x_h) / 15`, which cancels the `h⁴` term of the
+//! global error. Each problem's stated accuracy is the largest difference
+//! between its reference and its check ([`Problem::checked_by`]).
 
 use super::study::{trajectory, Problem, Setting, Trajectory};
 use phasespace_sim::constraint::Distance;
@@ -17,7 +22,7 @@ use phasespace_sim::{Drag, EnergyForce, Gravity, ParticleSystem, Vec3};
 pub fn oscillator() -> Problem {
     let o = Oscillator::damped();
     let times = oscillator::sample_times();
-    Problem {
+    let p = Problem {
         name: "oscillator".into(),
         reference_kind: "closed form".into(),
         build: Box::new(move || Oscillator::damped().system()),
@@ -28,7 +33,47 @@ pub fn oscillator() -> Problem {
             .map(|&t| vec![Vec3::new(o.position(t), 0.0, 0.0)])
             .collect(),
         collisions: None,
+        reference_check: String::new(),
+        reference_accuracy: 0.0,
+        scale: 1.0,
+    };
+    let check = trajectory(&p, &tight_dop853()).0.unwrap_or_default();
+    p.checked_by(TIGHT.into(), &check)
+}
+
+const TIGHT: &str = "DOP853, rtol 1e-13, atol 1e-16";
+
+fn tight_dop853() -> Setting {
+    Setting::Adaptive {
+        name: "dop853".into(),
+        rtol: 1e-13,
     }
+}
+
+/// RK4 at `per_output` and `2·per_output` steps per output interval,
+/// Richardson-extrapolated: `(16 x_{h/2} − x_h) / 15`.
+fn richardson_rk4(p: &Problem, per_output: usize) -> Trajectory {
+    let run = |m: usize| {
+        trajectory(
+            p,
+            &Setting::Fixed {
+                name: "rk4".into(),
+                per_output: m,
+            },
+        )
+        .0
+        .unwrap_or_default()
+    };
+    let (a, b) = (run(per_output), run(2 * per_output));
+    a.iter()
+        .zip(&b)
+        .map(|(xa, xb)| {
+            xa.iter()
+                .zip(xb)
+                .map(|(pa, pb)| (pb * 16.0 - pa) / 15.0)
+                .collect()
+        })
+        .collect()
 }
 
 /// A projectile with linear drag: `m = 0.5`, `k = 0.2`, from the origin at
@@ -40,7 +85,7 @@ pub fn projectile() -> Problem {
     let tau = m / k;
     let vinf = g * tau;
     let (t_end, intervals) = (2.0, 200);
-    Problem {
+    let p = Problem {
         name: "projectile-drag".into(),
         reference_kind: "closed form".into(),
         build: Box::new(move || {
@@ -59,25 +104,38 @@ pub fn projectile() -> Problem {
             })
             .collect(),
         collisions: None,
-    }
+        reference_check: String::new(),
+        reference_accuracy: 0.0,
+        scale: 1.0,
+    };
+    let check = trajectory(&p, &tight_dop853()).0.unwrap_or_default();
+    p.checked_by(TIGHT.into(), &check)
 }
 
-fn numeric_reference(
+/// The problem of `build` over `[0, t_end]` with its reference computed by
+/// `setting`.
+fn numeric_problem(
+    name: String,
+    kind: String,
     build: impl Fn() -> ParticleSystem + Sync + 'static,
     t_end: f64,
     intervals: usize,
     setting: &Setting,
-) -> Trajectory {
-    let p = Problem {
-        name: String::new(),
-        reference_kind: String::new(),
+) -> Problem {
+    let mut p = Problem {
+        name,
+        reference_kind: kind,
         build: Box::new(build),
         t_end,
         intervals,
         reference: Vec::new(),
         collisions: None,
+        reference_check: String::new(),
+        reference_accuracy: 0.0,
+        scale: 1.0,
     };
-    trajectory(&p, setting).0.unwrap_or_default()
+    p.reference = trajectory(&p, setting).0.unwrap_or_default();
+    p
 }
 
 /// A pendulum of length 1 m built from the generated `distance`
@@ -98,25 +156,19 @@ pub fn pendulum() -> Problem {
         s.add_force(Gravity::earth()).expect("valid");
         s
     }
-    let (t_end, intervals) = (2.0, 200);
-    let reference = numeric_reference(
+    let p = numeric_problem(
+        "pendulum".into(),
+        TIGHT.into(),
         build,
-        t_end,
-        intervals,
-        &Setting::Adaptive {
-            name: "dop853".into(),
-            rtol: 1e-13,
-        },
+        2.0,
+        200,
+        &tight_dop853(),
     );
-    Problem {
-        name: "pendulum".into(),
-        reference_kind: "DOP853, rtol 1e-13".into(),
-        build: Box::new(build),
-        t_end,
-        intervals,
-        reference,
-        collisions: None,
-    }
+    let check = richardson_rk4(&p, 1024);
+    p.checked_by(
+        "RK4 at dt 9.77e-6 s and 4.88e-6 s, Richardson-extrapolated".into(),
+        &check,
+    )
 }
 
 /// The cloth-N scene for `t_end` seconds, against RK4 with
@@ -124,9 +176,10 @@ pub fn pendulum() -> Problem {
 pub fn cloth(n: usize, t_end: f64, fine_per_output: usize) -> Problem {
     let c = Cloth::new(n).expect("n ≥ 3");
     let intervals = (t_end / 0.01).round() as usize;
-    let build = move || c.system();
-    let reference = numeric_reference(
-        build,
+    let p = numeric_problem(
+        format!("cloth-{n}"),
+        format!("RK4, dt = {:.2e} s", 0.01 / fine_per_output as f64),
+        move || c.system(),
         t_end,
         intervals,
         &Setting::Fixed {
@@ -134,13 +187,14 @@ pub fn cloth(n: usize, t_end: f64, fine_per_output: usize) -> Problem {
             per_output: fine_per_output,
         },
     );
-    Problem {
-        name: format!("cloth-{n}"),
-        reference_kind: format!("RK4, dt = {:.2e} s", 0.01 / fine_per_output as f64),
-        build: Box::new(build),
-        t_end,
-        intervals,
-        reference,
-        collisions: None,
-    }
+    let check = trajectory(
+        &p,
+        &Setting::Adaptive {
+            name: "dop853".into(),
+            rtol: 1e-12,
+        },
+    )
+    .0
+    .unwrap_or_default();
+    p.checked_by("DOP853, rtol 1e-12, atol 1e-15".into(), &check)
 }

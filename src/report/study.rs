@@ -38,8 +38,19 @@ pub type Trajectory = Vec<Vec<Vec3>>;
 pub struct Problem {
     /// Short name.
     pub name: String,
-    /// What the reference is.
+    /// What the reference is: method and settings.
     pub reference_kind: String,
+    /// The second, independent method the reference was checked against,
+    /// and its settings.
+    pub reference_check: String,
+    /// The reference's stated accuracy (m): the largest difference between
+    /// the reference and the independent check over the output times
+    /// (at least `10⁻¹⁵ · scale`).
+    pub reference_accuracy: f64,
+    /// The problem's scale (m): the largest extent of the reference's
+    /// positions over the run (at least 1 mm). An error above it is a
+    /// divergence.
+    pub scale: f64,
     /// Builds the system at `t = 0`.
     pub build: Box<dyn Fn() -> ParticleSystem + Sync>,
     /// End time (s).
@@ -68,6 +79,15 @@ pub enum Setting {
         /// Steps per output interval.
         per_output: usize,
     },
+    /// A fixed-step method with step `dt` not tied to the output grid:
+    /// each output interval takes steps of `dt` and one shorter last step
+    /// (the largest-stable-step bisection).
+    FixedDt {
+        /// Name from `integrate::NAMES`.
+        name: String,
+        /// Step (s).
+        dt: f64,
+    },
     /// An adaptive method with relative tolerance `rtol`.
     Adaptive {
         /// `"dopri5"` or `"dop853"`.
@@ -81,7 +101,9 @@ impl Setting {
     /// The integrator's name.
     pub fn name(&self) -> &str {
         match self {
-            Setting::Fixed { name, .. } | Setting::Adaptive { name, .. } => name,
+            Setting::Fixed { name, .. }
+            | Setting::FixedDt { name, .. }
+            | Setting::Adaptive { name, .. } => name,
             Setting::Dop853Fixed { .. } => "dop853-fixed",
         }
     }
@@ -89,7 +111,7 @@ impl Setting {
     /// Build the integrator for output intervals of `interval` seconds.
     pub fn integrator(&self, interval: f64) -> Option<Box<dyn Integrator>> {
         match self {
-            Setting::Fixed { name, .. } => by_name(name),
+            Setting::Fixed { name, .. } | Setting::FixedDt { name, .. } => by_name(name),
             Setting::Dop853Fixed { per_output } => Some(Box::new(
                 Dop853::fixed_step(interval / *per_output as f64).ok()?,
             )),
@@ -120,10 +142,144 @@ pub struct Point {
     pub error: f64,
     /// Median wall time (s).
     pub wall: f64,
+    /// Minimum wall time over the repeats (s).
+    pub wall_min: f64,
     /// Force evaluations of one run.
     pub evaluations: u64,
     /// Whether the run finished with a finite state.
     pub finished: bool,
+    /// Position error at the final output time (m); infinite when failed.
+    pub final_error: f64,
+    /// The run's status ([`classify`]); `Ok` until classified.
+    pub status: Status,
+    /// Why the status is not `ok` (empty when it is).
+    pub reason: String,
+}
+
+/// What a run's error can be trusted to say ([`classify`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Finite, below the problem's scale, converging, above the
+    /// reference's floor.
+    Ok,
+    /// Non-finite, failed, or an error above the problem's scale.
+    Diverged,
+    /// The error does not fall (by at least 10 %) when the step halves or
+    /// the tolerance tightens by 100×.
+    NotConverging,
+    /// The error is within 10× of the reference's stated accuracy: it
+    /// measures the reference as much as the method.
+    BelowReference,
+}
+
+impl Status {
+    /// The name written in CSVs and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Diverged => "diverged",
+            Status::NotConverging => "not-converging",
+            Status::BelowReference => "below-reference",
+        }
+    }
+
+    /// Whether a plot draws the point (`ok`, `below-reference`).
+    pub fn plotted(self) -> bool {
+        matches!(self, Status::Ok | Status::BelowReference)
+    }
+}
+
+/// Give every point its [`Status`]:
+///
+/// ```text
+/// diverged         not finished, error non-finite, or error > scale
+/// below-reference  error ≤ 10 · reference_accuracy
+/// not-converging   e(h/2) > 0.9 e(h)   (fixed step, consecutive halvings)
+///                  e(rtol/100) > 0.9 e(rtol)  (adaptive)
+///                  both points of such a pair, when neither is below the
+///                  reference nor diverged
+/// ok               otherwise
+/// ```
+pub fn classify(points: &mut [Point], scale: f64, reference_accuracy: f64) {
+    for p in points.iter_mut() {
+        (p.status, p.reason) = if !p.finished || !p.error.is_finite() {
+            (Status::Diverged, "the state turned non-finite or a step failed".into())
+        } else if p.error > scale {
+            (
+                Status::Diverged,
+                format!("error {:.2e} m above the problem's scale {scale:.2e} m", p.error),
+            )
+        } else if p.error <= 10.0 * reference_accuracy {
+            (
+                Status::BelowReference,
+                format!(
+                    "error {:.2e} m within 10× of the reference's accuracy {reference_accuracy:.1e} m",
+                    p.error
+                ),
+            )
+        } else {
+            (Status::Ok, String::new())
+        };
+    }
+    let mut names: Vec<String> = Vec::new();
+    for p in points.iter() {
+        if !names.contains(&p.integrator) {
+            names.push(p.integrator.clone());
+        }
+    }
+    for name in names {
+        // Coarse to fine: dt descending, or rtol descending.
+        let mut idx: Vec<usize> = (0..points.len())
+            .filter(|&i| points[i].integrator == name)
+            .collect();
+        let key = |p: &Point| p.dt.or(p.rtol).unwrap_or(0.0);
+        idx.sort_by(|&a, &b| key(&points[b]).total_cmp(&key(&points[a])));
+        let adaptive = idx.iter().any(|&i| points[i].rtol.is_some());
+        let mut pairs = Vec::new();
+        for (k, &a) in idx.iter().enumerate() {
+            let next = if adaptive {
+                let ra = key(&points[a]);
+                idx[k + 1..]
+                    .iter()
+                    .copied()
+                    .find(|&b| key(&points[b]) <= ra / 99.0)
+            } else {
+                idx.get(k + 1).copied()
+            };
+            if let Some(b) = next {
+                pairs.push((a, b));
+            }
+        }
+        for (a, b) in pairs {
+            let (pa, pb) = (&points[a], &points[b]);
+            let judged = |s: Status| matches!(s, Status::Ok | Status::NotConverging);
+            if judged(pa.status) && judged(pb.status) && pb.error > 0.9 * pa.error {
+                let what = if adaptive { "rtol tightens 100×" } else { "dt halves" };
+                let reason = format!(
+                    "error {:.2e} → {:.2e} m when {what} ({} → {})",
+                    pa.error,
+                    pb.error,
+                    setting_label(pa),
+                    setting_label(pb)
+                );
+                for i in [a, b] {
+                    if points[i].status == Status::Ok {
+                        points[i].status = Status::NotConverging;
+                        points[i].reason = reason.clone();
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `dt = …` or `rtol = …` of a point.
+pub fn setting_label(p: &Point) -> String {
+    match (p.dt, p.rtol) {
+        (Some(dt), _) => format!("dt {dt:.2e}"),
+        (_, Some(r)) => format!("rtol {r:.0e}"),
+        _ => String::new(),
+    }
 }
 
 /// An adaptive method sampled at the output times through its dense
@@ -175,22 +331,41 @@ pub fn trajectory(problem: &Problem, setting: &Setting) -> (Option<Trajectory>, 
             _ => {}
         }
     }
-    let mut sys = (problem.build)();
     let interval = problem.t_end / problem.intervals as f64;
-    let Some(mut integ) = setting.integrator(interval) else {
+    let Some(integ) = setting.integrator(interval) else {
         return (None, 0, 0.0);
     };
+    stepped(problem, setting, integ)
+}
+
+/// Advance `integ` one output interval at a time under `setting`'s steps.
+fn stepped(
+    problem: &Problem,
+    setting: &Setting,
+    mut integ: Box<dyn Integrator>,
+) -> (Option<Trajectory>, u64, f64) {
+    let mut sys = (problem.build)();
+    let interval = problem.t_end / problem.intervals as f64;
     if let Some(policy) = problem.collisions {
         integ = Box::new(Colliding::new(integ, policy));
     }
     let mut out = Vec::with_capacity(problem.intervals + 1);
     out.push(sys.positions().to_vec());
     let start = Instant::now();
-    for _ in 0..problem.intervals {
+    for k in 0..problem.intervals {
         let ok = match setting {
             Setting::Fixed { per_output, .. } => {
                 let dt = interval / *per_output as f64;
                 (0..*per_output).try_for_each(|_| integ.step(&mut sys, dt))
+            }
+            Setting::FixedDt { dt, .. } => {
+                let end = interval * (k + 1) as f64;
+                let mut r = Ok(());
+                while r.is_ok() && end - sys.time() > 1e-9 * dt {
+                    let h = dt.min(end - sys.time());
+                    r = integ.step(&mut sys, h);
+                }
+                r
             }
             Setting::Adaptive { .. } | Setting::Dop853Fixed { .. } => {
                 integ.step(&mut sys, interval)
@@ -202,6 +377,54 @@ pub fn trajectory(problem: &Problem, setting: &Setting) -> (Option<Trajectory>, 
         out.push(sys.positions().to_vec());
     }
     (Some(out), sys.evaluations(), start.elapsed().as_secs_f64())
+}
+
+/// Measure a caller's integrator (`make` builds a fresh one per run) with
+/// `per_output` steps per output interval, labelled `label`; classified
+/// like the sweep's points by [`classify`].
+pub fn measure_custom(
+    problem: &Problem,
+    label: &str,
+    per_output: usize,
+    make: &dyn Fn() -> Box<dyn Integrator>,
+) -> Point {
+    let setting = Setting::Fixed {
+        name: label.into(),
+        per_output,
+    };
+    let run = stepped(problem, &setting, make());
+    point_of(problem, &setting, run, vec![0.0])
+}
+
+/// The largest bounding-box diagonal of the positions over `t` (≥ 1 mm).
+pub fn extent(t: &Trajectory) -> f64 {
+    t.iter()
+        .filter(|x| !x.is_empty())
+        .map(|x| {
+            let (mut lo, mut hi) = (x[0], x[0]);
+            for p in x {
+                lo = lo.inf(p);
+                hi = hi.sup(p);
+            }
+            (hi - lo).norm()
+        })
+        .fold(1e-3, f64::max)
+}
+
+impl Problem {
+    /// Set the reference check: `check` computed by `what`, and from it the
+    /// stated accuracy and the scale.
+    pub fn checked_by(mut self, what: String, check: &Trajectory) -> Self {
+        self.scale = extent(&self.reference);
+        let d = if check.len() == self.reference.len() {
+            max_error(&self.reference, check)
+        } else {
+            f64::INFINITY
+        };
+        self.reference_accuracy = d.max(1e-15 * self.scale);
+        self.reference_check = what;
+        self
+    }
 }
 
 /// `max_k max_i |a_ik − b_ik|`.
@@ -227,11 +450,26 @@ pub fn measure(problem: &Problem, setting: &Setting, repeats: usize) -> Point {
             break;
         }
     }
+    point_of(problem, setting, last, walls)
+}
+
+/// The point of one run `(trajectory, evaluations, wall)` with the wall
+/// times of all its repeats.
+fn point_of(
+    problem: &Problem,
+    setting: &Setting,
+    run: (Option<Trajectory>, u64, f64),
+    mut walls: Vec<f64>,
+) -> Point {
     walls.sort_by(f64::total_cmp);
-    let (traj, evaluations, _) = last;
+    let (traj, evaluations, _) = run;
     let error = traj
         .as_ref()
         .map_or(f64::INFINITY, |t| max_error(t, &problem.reference));
+    let final_error = traj
+        .as_ref()
+        .and_then(|t| Some(max_error(&vec![t.last()?.clone()], &vec![problem.reference.last()?.clone()])))
+        .unwrap_or(f64::INFINITY);
     let interval = problem.t_end / problem.intervals as f64;
     Point {
         problem: problem.name.clone(),
@@ -239,11 +477,12 @@ pub fn measure(problem: &Problem, setting: &Setting, repeats: usize) -> Point {
         dt: match setting {
             Setting::Fixed { per_output, .. } => Some(interval / *per_output as f64),
             Setting::Dop853Fixed { per_output } => Some(interval / *per_output as f64),
+            Setting::FixedDt { dt, .. } => Some(*dt),
             Setting::Adaptive { .. } => None,
         },
         rtol: match setting {
             Setting::Adaptive { rtol, .. } => Some(*rtol),
-            Setting::Fixed { .. } | Setting::Dop853Fixed { .. } => None,
+            _ => None,
         },
         error: if error.is_finite() {
             error
@@ -251,8 +490,16 @@ pub fn measure(problem: &Problem, setting: &Setting, repeats: usize) -> Point {
             f64::INFINITY
         },
         wall: walls[walls.len() / 2],
+        wall_min: walls[0],
         evaluations,
         finished: traj.is_some() && error.is_finite(),
+        final_error: if final_error.is_finite() {
+            final_error
+        } else {
+            f64::INFINITY
+        },
+        status: Status::Ok,
+        reason: String::new(),
     }
 }
 
@@ -299,5 +546,139 @@ pub fn measured_order(points: &[Point]) -> Option<f64> {
         .map(|s| -s)
     } else {
         None
+    }
+}
+
+/// The order verdict of one integrator on one problem, from its `ok`
+/// points only.
+///
+/// ```text
+/// fixed step:  p_k = ln(e_k / e_{k+1}) / ln(h_k / h_{k+1})   per halving
+///              settled when the last two p_k differ by ≤ 0.3
+///              (the order is then their mean)
+/// adaptive:    s = d ln e / d ln rtol (least squares), and
+///              p = −d ln e / d ln evaluations;
+///              stability-bound when the evaluations of the finished runs
+///              stay within 2× across two or more decades of rtol
+/// ```
+///
+/// An order outside `[0.5, 12]` is never given without a label.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrderVerdict {
+    /// Local orders per halving (fixed step), coarse to fine.
+    pub local: Vec<f64>,
+    /// The settled order (fixed step) or the order against work (adaptive)
+    /// when it is one to print unlabelled.
+    pub order: Option<f64>,
+    /// Error against rtol slope (adaptive).
+    pub rtol_slope: Option<f64>,
+    /// `settled`, `not settled`, `stability-bound`, `outside [0.5, 12]`,
+    /// `too few ok points`, or empty for an adaptive order.
+    pub label: String,
+}
+
+impl OrderVerdict {
+    /// The table cell: order (or `—`), label, and the local orders.
+    pub fn cell(&self) -> String {
+        let local = if self.local.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " ({})",
+                self.local
+                    .iter()
+                    .map(|p| format!("{p:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        };
+        let head = self.order.map_or("—".to_string(), |o| format!("{o:.2}"));
+        let rt = self
+            .rtol_slope
+            .map_or(String::new(), |s| format!(", error ∝ rtol^{s:.2}"));
+        if self.label.is_empty() {
+            format!("{head}{rt}{local}")
+        } else {
+            format!("{head} {}{rt}{local}", self.label)
+        }
+    }
+}
+
+/// The [`OrderVerdict`] of one integrator's points (already classified).
+pub fn order_verdict(points: &[Point]) -> OrderVerdict {
+    let adaptive = points.iter().any(|p| p.rtol.is_some());
+    let mut ok: Vec<&Point> = points.iter().filter(|p| p.status == Status::Ok).collect();
+    let key = |p: &Point| p.dt.or(p.rtol).unwrap_or(0.0);
+    ok.sort_by(|a, b| key(b).total_cmp(&key(a)));
+    if !adaptive {
+        let local: Vec<f64> = ok
+            .windows(2)
+            .filter_map(|w| {
+                let (a, b) = (w[0], w[1]);
+                let r = (a.dt? / b.dt?).ln();
+                (r > 0.0).then(|| (a.error / b.error).ln() / r)
+            })
+            .collect();
+        let n = local.len();
+        let (order, label) = if n < 2 {
+            (None, "too few ok points".to_string())
+        } else if (local[n - 1] - local[n - 2]).abs() <= 0.3 {
+            let o = 0.5 * (local[n - 1] + local[n - 2]);
+            if (0.5..=12.0).contains(&o) {
+                (Some(o), "settled".to_string())
+            } else {
+                (Some(o), "outside [0.5, 12]".to_string())
+            }
+        } else {
+            (None, "not settled".to_string())
+        };
+        return OrderVerdict {
+            local,
+            order,
+            rtol_slope: None,
+            label,
+        };
+    }
+    // Adaptive.
+    let finished: Vec<&Point> = points.iter().filter(|p| p.finished).collect();
+    let mut stability_bound = false;
+    for a in &finished {
+        for b in &finished {
+            let (ra, rb) = (a.rtol.unwrap_or(0.0), b.rtol.unwrap_or(0.0));
+            if ra >= 99.0 * rb && rb > 0.0 {
+                // Every run with rtol in [rb, ra] within 2× of each other.
+                let inside: Vec<u64> = finished
+                    .iter()
+                    .filter(|p| p.rtol.is_some_and(|r| r <= ra && r >= rb))
+                    .map(|p| p.evaluations)
+                    .collect();
+                let (lo, hi) = (
+                    inside.iter().copied().min().unwrap_or(0),
+                    inside.iter().copied().max().unwrap_or(0),
+                );
+                if lo > 0 && hi <= 2 * lo {
+                    stability_bound = true;
+                }
+            }
+        }
+    }
+    let rtol_slope = (ok.len() >= 2)
+        .then(|| slope(&ok.iter().map(|p| (p.rtol.unwrap_or(0.0), p.error)).collect::<Vec<_>>()))
+        .flatten();
+    let work = (ok.len() >= 3)
+        .then(|| slope(&ok.iter().map(|p| (p.evaluations as f64, p.error)).collect::<Vec<_>>()))
+        .flatten()
+        .map(|s| -s);
+    let (order, label) = match work {
+        _ if stability_bound => (None, "stability-bound".to_string()),
+        Some(o) if (0.5..=12.0).contains(&o) => (Some(o), String::new()),
+        Some(o) => (Some(o), "outside [0.5, 12]".to_string()),
+        None => (None, "too few ok points".to_string()),
+    };
+    OrderVerdict {
+        local: Vec::new(),
+        order,
+        rtol_slope,
+        label,
     }
 }
