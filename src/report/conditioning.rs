@@ -158,7 +158,11 @@ fn setting_text(s: &Setting) -> String {
 }
 
 /// The trajectory of `problem` by `setting` from the state `sys`.
-fn run_from(problem: &Problem, setting: &Setting, sys: phasespace_sim::ParticleSystem) -> Trajectory {
+fn run_from(
+    problem: &Problem,
+    setting: &Setting,
+    sys: phasespace_sim::ParticleSystem,
+) -> Trajectory {
     let p = Problem {
         name: problem.name.clone(),
         reference_kind: String::new(),

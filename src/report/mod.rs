@@ -507,7 +507,12 @@ pub fn general(
         );
         let _ = writeln!(md, "Conditioning: {}\n", c.describe(1e-6));
         for (t, sep) in &c.separation {
-            let _ = writeln!(cond_csv, "{},{t},{sep},{}", problem.name, sep / c.perturbation);
+            let _ = writeln!(
+                cond_csv,
+                "{},{t},{sep},{}",
+                problem.name,
+                sep / c.perturbation
+            );
         }
         for (name, order) in orders(&points) {
             order_rows.push((problem.name.clone(), name, order));
@@ -520,7 +525,7 @@ pub fn general(
     let _ = writeln!(
         md,
         "From `ok` runs only. Fixed step: the local order `ln(e(h)/e(h/2))/ln 2` of each halving (in brackets, coarse to fine), and the order when the last two agree within ±0.3 (`settled`). \
-         Adaptive: minus the slope of log error against log evaluations, and the slope of log error against log rtol; `stability-bound` when the evaluations stay within 2× across two or more decades of rtol \
+         Adaptive: minus the slope of log error against log evaluations, and the slope of log error against log rtol; `stability-bound` when the evaluations stay within 2× across two or more decades of rtol, growing at most half as fast as accuracy would make them (`rtol^(−1/q)`, q = 5 or 8) \
          (the step is set by stability, not accuracy, and no order is measured). No order outside [0.5, 12] is given without a label.\n"
     );
     let mut names: Vec<String> = Vec::new();

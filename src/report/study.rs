@@ -203,11 +203,17 @@ impl Status {
 pub fn classify(points: &mut [Point], scale: f64, reference_accuracy: f64) {
     for p in points.iter_mut() {
         (p.status, p.reason) = if !p.finished || !p.error.is_finite() {
-            (Status::Diverged, "the state turned non-finite or a step failed".into())
+            (
+                Status::Diverged,
+                "the state turned non-finite or a step failed".into(),
+            )
         } else if p.error > scale {
             (
                 Status::Diverged,
-                format!("error {:.2e} m above the problem's scale {scale:.2e} m", p.error),
+                format!(
+                    "error {:.2e} m above the problem's scale {scale:.2e} m",
+                    p.error
+                ),
             )
         } else if p.error <= 10.0 * reference_accuracy {
             (
@@ -254,7 +260,11 @@ pub fn classify(points: &mut [Point], scale: f64, reference_accuracy: f64) {
             let (pa, pb) = (&points[a], &points[b]);
             let judged = |s: Status| matches!(s, Status::Ok | Status::NotConverging);
             if judged(pa.status) && judged(pb.status) && pb.error > 0.9 * pa.error {
-                let what = if adaptive { "rtol tightens 100×" } else { "dt halves" };
+                let what = if adaptive {
+                    "rtol tightens 100×"
+                } else {
+                    "dt halves"
+                };
                 let reason = format!(
                     "error {:.2e} → {:.2e} m when {what} ({} → {})",
                     pa.error,
@@ -396,19 +406,19 @@ pub fn measure_custom(
     point_of(problem, &setting, run, vec![0.0])
 }
 
-/// The largest bounding-box diagonal of the positions over `t` (≥ 1 mm).
+/// The diagonal of the bounding box of every position over `t` (all
+/// output times and particles; at least 1 mm).
 pub fn extent(t: &Trajectory) -> f64 {
-    t.iter()
-        .filter(|x| !x.is_empty())
-        .map(|x| {
-            let (mut lo, mut hi) = (x[0], x[0]);
-            for p in x {
-                lo = lo.inf(p);
-                hi = hi.sup(p);
-            }
-            (hi - lo).norm()
-        })
-        .fold(1e-3, f64::max)
+    let mut all = t.iter().flatten();
+    let Some(first) = all.next() else {
+        return 1e-3;
+    };
+    let (mut lo, mut hi) = (*first, *first);
+    for p in all {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    (hi - lo).norm().max(1e-3)
 }
 
 impl Problem {
@@ -468,7 +478,12 @@ fn point_of(
         .map_or(f64::INFINITY, |t| max_error(t, &problem.reference));
     let final_error = traj
         .as_ref()
-        .and_then(|t| Some(max_error(&vec![t.last()?.clone()], &vec![problem.reference.last()?.clone()])))
+        .and_then(|t| {
+            Some(max_error(
+                &vec![t.last()?.clone()],
+                &vec![problem.reference.last()?.clone()],
+            ))
+        })
         .unwrap_or(f64::INFINITY);
     let interval = problem.t_end / problem.intervals as f64;
     Point {
@@ -559,7 +574,10 @@ pub fn measured_order(points: &[Point]) -> Option<f64> {
 /// adaptive:    s = d ln e / d ln rtol (least squares), and
 ///              p = −d ln e / d ln evaluations;
 ///              stability-bound when the evaluations of the finished runs
-///              stay within 2× across two or more decades of rtol
+///              stay within 2× across two or more decades of rtol and
+///              grow at most half as fast as accuracy would make them
+///              (`evaluations ∝ rtol^(−1/q)`, `q` the method's order:
+///              5 for dopri5, 8 for dop853)
 /// ```
 ///
 /// An order outside `[0.5, 12]` is never given without a label.
@@ -656,17 +674,31 @@ pub fn order_verdict(points: &[Point]) -> OrderVerdict {
                     inside.iter().copied().min().unwrap_or(0),
                     inside.iter().copied().max().unwrap_or(0),
                 );
-                if lo > 0 && hi <= 2 * lo {
+                let q = if a.integrator == "dop853" { 8.0 } else { 5.0 };
+                let slow = (hi as f64 / lo.max(1) as f64).ln() <= 0.5 * (ra / rb).ln() / q;
+                if lo > 0 && hi <= 2 * lo && slow {
                     stability_bound = true;
                 }
             }
         }
     }
     let rtol_slope = (ok.len() >= 2)
-        .then(|| slope(&ok.iter().map(|p| (p.rtol.unwrap_or(0.0), p.error)).collect::<Vec<_>>()))
+        .then(|| {
+            slope(
+                &ok.iter()
+                    .map(|p| (p.rtol.unwrap_or(0.0), p.error))
+                    .collect::<Vec<_>>(),
+            )
+        })
         .flatten();
     let work = (ok.len() >= 3)
-        .then(|| slope(&ok.iter().map(|p| (p.evaluations as f64, p.error)).collect::<Vec<_>>()))
+        .then(|| {
+            slope(
+                &ok.iter()
+                    .map(|p| (p.evaluations as f64, p.error))
+                    .collect::<Vec<_>>(),
+            )
+        })
         .flatten()
         .map(|s| -s);
     let (order, label) = match work {

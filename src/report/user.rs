@@ -53,13 +53,13 @@
 
 use super::study::{self, Point, Problem, Setting, Trajectory};
 use super::{conditioning, fixed_methods, machine, work_precision_plots, ADAPTIVE};
-use phasespace_sim::integrate::{BackwardEuler, ImplicitMidpoint, ImplicitStats, Integrator};
-use phasespace_sim::{ParticleSystem, SimError};
-use std::sync::{Arc, Mutex};
 use crate::scene::{CollisionPolicy, LoadedScene};
 use phasespace_sim::collide::Policy;
+use phasespace_sim::integrate::{BackwardEuler, ImplicitMidpoint, ImplicitStats, Integrator};
+use phasespace_sim::{ParticleSystem, SimError};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 /// The computed reference and how far it can be trusted.
 #[derive(Clone, Debug)]
@@ -147,7 +147,12 @@ pub fn reference(problem: &Problem, per_output: usize, levels: usize) -> Referen
         (Some(a), Some(b)) => a
             .iter()
             .zip(&b)
-            .map(|(xa, xb)| xa.iter().zip(xb).map(|(p, q)| (q * 16.0 - p) / 15.0).collect())
+            .map(|(xa, xb)| {
+                xa.iter()
+                    .zip(xb)
+                    .map(|(p, q)| (q * 16.0 - p) / 15.0)
+                    .collect()
+            })
             .collect(),
         _ => Vec::new(),
     };
@@ -171,7 +176,6 @@ pub fn reference(problem: &Problem, per_output: usize, levels: usize) -> Referen
         evaluations,
     }
 }
-
 
 /// Counted operations of one run: force evaluations, and for the implicit
 /// methods their linear solves and Jacobian assemblies.
@@ -262,10 +266,16 @@ pub fn describe(setting: &Setting, interval: f64) -> String {
         }
         Setting::FixedDt { name, dt } => format!("`{name}` with dt = {dt:.4e} s"),
         Setting::Adaptive { name, rtol } => {
-            format!("`{name}` with rtol = {rtol:.3e}, atol = {:.3e}", rtol * 1e-3)
+            format!(
+                "`{name}` with rtol = {rtol:.3e}, atol = {:.3e}",
+                rtol * 1e-3
+            )
         }
         Setting::Dop853Fixed { per_output } => {
-            format!("DOP853 without error control, dt = {:.4e} s", interval / *per_output as f64)
+            format!(
+                "DOP853 without error control, dt = {:.4e} s",
+                interval / *per_output as f64
+            )
         }
     }
 }
@@ -606,7 +616,11 @@ pub fn report(
     let _ = writeln!(md, "| t (s) | separation (m) | growth |\n|---|---|---|");
     let step = (cond.separation.len() / 10).max(1);
     for (t, sep) in cond.separation.iter().step_by(step) {
-        let _ = writeln!(md, "| {t:.3} | {sep:.3e} | {:.3e} |", sep / cond.perturbation);
+        let _ = writeln!(
+            md,
+            "| {t:.3} | {sep:.3e} | {:.3e} |",
+            sep / cond.perturbation
+        );
     }
     let _ = writeln!(
         md,
@@ -750,13 +764,17 @@ pub fn report(
                 .iter()
                 .filter(|p| p.status.plotted())
                 .filter_map(|p| p.dt)
-                .fold(None, |acc: Option<f64>, d| Some(acc.map_or(d, |a| a.max(d))));
+                .fold(None, |acc: Option<f64>, d| {
+                    Some(acc.map_or(d, |a| a.max(d)))
+                });
             match ok_dt {
                 None => {
                     let why = mine
                         .iter()
                         .find(|p| !p.status.plotted())
-                        .map_or(String::new(), |p| format!(" (e.g. {}: {})", p.status.as_str(), p.reason));
+                        .map_or(String::new(), |p| {
+                            format!(" (e.g. {}: {})", p.status.as_str(), p.reason)
+                        });
                     format!("none: no `ok` run{why}")
                 }
                 Some(d) if (d - interval).abs() < 1e-12 * interval => {
