@@ -102,6 +102,21 @@ fn symplectic_euler_limit_matches_its_closed_form() {
             stability::stable("symplectic-euler", 20, ks, 1.25 * exact),
             Some(false)
         );
+        // The bisected boundary of the simulated chain meets the damped
+        // closed form to a few per cent, and lies below the undamped 2/ω
+        // where the damping matters.
+        let measured = stability::measured_limit("symplectic-euler", 20, ks).unwrap();
+        assert!(
+            (measured / exact - 1.0).abs() < 0.05,
+            "ks {ks}: measured {measured} vs {exact}"
+        );
+        let undamped = stability::undamped_limit("symplectic-euler", 20, ks).unwrap();
+        assert!(
+            (undamped * w - 2.0).abs() < 0.03,
+            "ks {ks}: h ω = {}",
+            undamped * w
+        );
+        assert!(exact < undamped);
     }
 }
 
@@ -131,6 +146,8 @@ fn a_tiny_report_writes_every_file() {
         "work-precision-oscillator-time.svg",
         "work-precision-oscillator-evaluations.svg",
         "stability-rk4.svg",
+        "stability-limits.csv",
+        "conditioning.csv",
     ] {
         assert!(dir.join(f).exists(), "missing {f}");
     }
@@ -142,7 +159,22 @@ fn a_tiny_report_writes_every_file() {
         .lines()
         .find(|l| l.starts_with("oscillator,rk4,"))
         .unwrap();
-    let err: f64 = row.split(',').nth(4).unwrap().parse().unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let err: f64 = row
+        .split(',')
+        .nth(col("max_error"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    // Every run has one of the four statuses.
+    for line in csv.lines().skip(1) {
+        let status = line.split(',').nth(col("status")).unwrap();
+        assert!(
+            ["ok", "diverged", "not-converging", "below-reference"].contains(&status),
+            "{line}"
+        );
+    }
     let direct = study::measure(
         &problems::oscillator(),
         &study::Setting::Fixed {

@@ -1,4 +1,4 @@
-//! Survival on the extreme scenes of issue 6 (`sim::scenes::stiff`): which
+//! Survival on the extreme scenes (`sim::scenes::stiff`): which
 //! integrators get through each, at one step size per scene.
 //!
 //! # The scenes and their steps

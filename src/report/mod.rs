@@ -153,23 +153,41 @@ pub(crate) fn progress(show: bool, n: u64) -> Option<indicatif::ProgressBar> {
     crate::run::progress_bar(show, n, 0)
 }
 
-/// Run the whole sweep on `problem`.
+/// Run the whole sweep on `problem` in `rounds` interleaved rounds
+/// (`ABCABC…`, so that a change of the machine's load hits every setting
+/// alike): the point of each setting carries the minimum and median wall
+/// time over its rounds. A setting whose run failed, or cost over a
+/// second, is not repeated (its timing noise is small next to its cost).
 pub fn sweep(
     problem: &Problem,
     settings: &[Setting],
-    repeats: usize,
+    rounds: usize,
     bar: &Option<indicatif::ProgressBar>,
 ) -> Vec<Point> {
-    settings
+    let mut points: Vec<Point> = settings
         .iter()
         .map(|s| {
-            let p = study::measure(problem, s, repeats);
+            let p = study::measure(problem, s, 1);
             if let Some(b) = bar {
                 b.inc(1);
             }
             p
         })
-        .collect()
+        .collect();
+    let mut walls: Vec<Vec<f64>> = points.iter().map(|p| vec![p.wall]).collect();
+    for _ in 1..rounds.max(1) {
+        for (k, s) in settings.iter().enumerate() {
+            if points[k].finished && points[k].wall <= 1.0 {
+                walls[k].push(study::trajectory(problem, s).2);
+            }
+        }
+    }
+    for (p, w) in points.iter_mut().zip(walls.iter_mut()) {
+        w.sort_by(f64::total_cmp);
+        p.wall_min = w[0];
+        p.wall = w[w.len() / 2];
+    }
+    points
 }
 
 /// CSV of points: one row per run, with its status and why.
@@ -336,7 +354,7 @@ pub fn orders(points: &[Point]) -> Vec<(String, study::OrderVerdict)> {
 /// check, and their difference (the stated accuracy).
 pub fn reference_text(problem: &Problem) -> String {
     format!(
-        "Reference: {}. Independent check: {}. Largest difference over the output times: **{:.2e} m** — the reference's stated accuracy;          errors within 10× of it are `below-reference`. Scale: {:.3} m (an error above it is `diverged`).\n",
+        "Reference: {}. Independent check: {}. Largest difference over the output times: **{:.2e} m** — the reference's stated accuracy; errors within 10× of it are `below-reference`. Scale: {:.3} m (an error above it is `diverged`).\n",
         problem.reference_kind, problem.reference_check, problem.reference_accuracy, problem.scale
     )
 }
@@ -358,11 +376,11 @@ fn extreme_table(
     let names: Vec<&'static str> = crate::integrator_names().collect();
     let _ = writeln!(
         md,
-        "\n### Extreme scenes\n\nThe extreme scenes of issue 6 (`sim::scenes::stiff`), each at one step, every integrator wrapped in the blow-up guard (`integrate::Guarded`). \
+        "\n### Extreme scenes\n\nThe extreme scenes (`sim::scenes::stiff`), each at one step, every integrator wrapped in the blow-up guard (`integrate::Guarded`). \
          None of them has an energy source, so a method **survives** when every step is accepted: the state stays finite and the total energy never exceeds `E₀ + 10·max(|E₀|, T₀, V_e₀)` \
          (room for a stable symplectic method's bounded oscillation; an instability grows geometrically past it). \
          ✓: survived (final energy change over that scale, wall time); ✗: the typed error and the simulated time it struck. \
-         `h ω_max` is the step times the scene's highest frequency at its start (explicit limits: 2 for symplectic Euler and Verlet, 2.83 for RK4, none undamped for Euler and midpoint); adaptive methods take the step as their output interval.\n"
+         `h ω_max` is the step times the scene's highest undamped frequency at its start. The undamped explicit limits are 2 for symplectic Euler and Verlet, 2.83 for RK4, none for Euler and midpoint; damping lowers the limit of symplectic Euler and Verlet (to `(√(c² + 4ω²) − c)/ω²` for damping rate `c`) and gives Euler and midpoint one, so these are not the binding limits of a damped scene (the stiff chain's are measured against its damped theory above). Adaptive methods take the step as their output interval.\n"
     );
     let _ = write!(md, "| scene | step (h ω_max) | duration |");
     for n in &names {
@@ -461,7 +479,7 @@ pub fn general(
     let _ = writeln!(md, "## Error against run time\n");
     let _ = writeln!(
         md,
-        "Error: maximum over the output times and particles of `|x − x_ref|` (m). Cost: median wall time of {} runs, and force evaluations. \
+        "Error: maximum over the output times and particles of `|x − x_ref|` (m); the CSV also has the error at the final time. Cost: wall time over {} interleaved rounds of the whole sweep (median plotted, minimum in the CSV), and force evaluations. \
          Fixed-step methods take `m` steps per output interval (`m` in {:?}); adaptive ones are swept over `rtol` in {:?} with `atol = rtol·1e-3`.\n",
         config.repeats, config.per_output, config.rtols
     );
@@ -574,7 +592,7 @@ pub fn general(
     let _ = writeln!(
         md,
         "chain of {} particles (m = 1e-3 kg, kd = 10 N·s/m); green: 2000 steps stay finite and every speed below 100 m/s; red: not. \
-         Black: the theoretical limit `h*(ks)` of the fastest mode, `ω_max = 2√(ks/m) sin((2n−1)π/(4n+2))` (see `report::stability`). \
+         Black: the theoretical limit `h*(ks)` of the fastest mode **with its damping** (`ẍ = −ω²x − (kd/ks)ω²ẋ`, the binding limit), `ω_max = 2√(ks/m) sin((2n−1)π/(4n+2))` (see `report::stability`); the undamped limit is in the table below the maps. \
          Adaptive methods are not mapped: their controller keeps the step inside the stability region (at the cost of evaluations).\n",
         config.chain
     );
@@ -620,6 +638,51 @@ pub fn general(
         let _ = writeln!(md, "![]({file})");
     }
     write(dir, "stability.csv", &stab_csv)?;
+    let _ = writeln!(
+        md,
+        "\nThe boundary per ks row, measured by bisection on dt (to 2 %) on the simulated chain, against the theoretical limit with damping (the binding one; the line of the maps) and without it:\n\n| integrator | ks (N/m) | h* with damping (s) | h* undamped (s) | measured (s) | measured / theory |\n|---|---|---|---|---|---|"
+    );
+    let mut limits_csv =
+        String::from("integrator,ks,theory_damped_dt,theory_undamped_dt,measured_dt,ratio\n");
+    for name in fixed_methods() {
+        for &ks in &config.ks {
+            let theory = stability::limit(name, config.chain, ks);
+            let undamped = stability::undamped_limit(name, config.chain, ks);
+            let measured = stability::measured_limit(name, config.chain, ks);
+            let ratio = match (measured, theory) {
+                (Some(m), Some(t)) => Some(m / t),
+                _ => None,
+            };
+            let f = |v: Option<f64>| {
+                v.map_or("none below h ω = 1e3".to_string(), |v| format!("{v:.3e}"))
+            };
+            let _ = writeln!(
+                md,
+                "| {name} | {ks:.0e} | {} | {} | {} | {} |",
+                f(theory),
+                f(undamped),
+                measured.map_or(
+                    if theory.is_none() {
+                        "not bisected (no limit in theory)".to_string()
+                    } else {
+                        "no bracket found".to_string()
+                    },
+                    |v| format!("{v:.3e}")
+                ),
+                ratio.map_or("—".into(), |r| format!("{r:.3}"))
+            );
+            let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+            let _ = writeln!(
+                limits_csv,
+                "{name},{ks},{},{},{},{}",
+                o(theory),
+                o(undamped),
+                o(measured),
+                o(ratio)
+            );
+        }
+    }
+    write(dir, "stability-limits.csv", &limits_csv)?;
     extreme_table(dir, &mut md, &extreme_cases, &bar)?;
 
     // 3. What a scene leaves out.

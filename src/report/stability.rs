@@ -22,7 +22,16 @@
 //! is obtained by applying the integrator itself to that single mode (a
 //! unit-mass oscillator, columns from the unit states), and the limit `h*`
 //! is the largest `h` of a fine logarithmic scan with `ρ(M(h')) ≤ 1` for
-//! every `h' ≤ h`. The map's line is `h*(ks)`.
+//! every `h' ≤ h`. The map's line is `h*(ks)`, the binding limit with the
+//! damping; [`undamped_limit`] is the same scan with `kd = 0` (e.g. `2/ω`
+//! for symplectic Euler and Verlet, `2√2/ω` for RK4).
+//!
+//! # The measured boundary
+//!
+//! Per `ks` row, [`measured_limit`] bisects `log dt` between a stable and
+//! an unstable step of the simulated chain ([`stable`]) until they are
+//! within 2 % of each other, so the map and the theory can be compared row
+//! by row (`measured / theory`).
 
 use phasespace_sim::integrate::by_name;
 use phasespace_sim::scenes::oscillator::Oscillator;
@@ -104,10 +113,60 @@ fn spectral_radius(integrator: &str, omega: f64, c: f64, h: f64) -> Option<f64> 
 }
 
 /// The theoretical stability limit `h*` (s) of `integrator` on the chain's
-/// fastest mode.
+/// fastest mode, with its damping.
 pub fn limit(integrator: &str, n: usize, ks: f64) -> Option<f64> {
     let w = omega_max(n, ks);
-    let c = KD / ks * w * w;
+    scan(integrator, w, KD / ks * w * w)
+}
+
+/// The same limit without damping (`kd = 0`); `None` when the method has
+/// no stable interval on the undamped mode (the scan, which starts at
+/// `h ω = 10⁻⁶`, stops before `h ω = 10⁻²`: explicit Euler and midpoint,
+/// whose amplification exceeds 1 by `O((hω)²)` and `O((hω)⁴)`).
+pub fn undamped_limit(integrator: &str, n: usize, ks: f64) -> Option<f64> {
+    let w = omega_max(n, ks);
+    scan(integrator, w, 0.0).filter(|h| h * w >= 1e-2)
+}
+
+/// The measured stability boundary of the simulated chain at `ks`: the
+/// largest stable step found by bisection on `log dt` to 2 %, starting
+/// from the bracket `[h*/4, 4 h*]` around the theoretical limit `h*`
+/// (widened by factors of 4, up to 10 times, until it brackets). `None`
+/// when the theory has no limit (A-stable methods: not bisected), or no
+/// bracket is found.
+pub fn measured_limit(integrator: &str, n: usize, ks: f64) -> Option<f64> {
+    let guess = limit(integrator, n, ks)?;
+    let (mut lo, mut hi) = (guess / 4.0, guess * 4.0);
+    let mut widen = 0;
+    while !stable(integrator, n, ks, lo)? {
+        lo /= 4.0;
+        widen += 1;
+        if widen > 10 {
+            return None;
+        }
+    }
+    while stable(integrator, n, ks, hi)? {
+        hi *= 4.0;
+        widen += 1;
+        if widen > 10 {
+            return None;
+        }
+    }
+    while hi / lo > 1.02 {
+        let mid = (lo * hi).sqrt();
+        if stable(integrator, n, ks, mid)? {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(lo)
+}
+
+/// The largest `h` of the scan `h ω ∈ [10⁻⁶, 10³]` with `ρ(M(h')) ≤ 1` for
+/// every `h' ≤ h`; `None` when the scan ends without an unstable step
+/// (no limit below `h ω = 10³`: the A-stable implicit methods).
+fn scan(integrator: &str, w: f64, c: f64) -> Option<f64> {
     let mut best = None;
     for k in 0..=600 {
         let h = (10f64).powf(-9.0 + 9.0 * k as f64 / 600.0) / w.max(1e-300) * 1e3;
@@ -115,8 +174,8 @@ pub fn limit(integrator: &str, n: usize, ks: f64) -> Option<f64> {
         if r <= 1.0 + 1e-12 {
             best = Some(h);
         } else {
-            break;
+            return best;
         }
     }
-    best
+    None
 }

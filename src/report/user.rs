@@ -557,7 +557,7 @@ pub fn report(
     };
     let settings = super::settings(&per_output, &rtols);
     let bar = super::progress(show_progress, settings.len() as u64);
-    let repeats = if quick { 1 } else { 3 };
+    let repeats = if quick { 3 } else { 5 };
     let mut points = super::sweep(&problem, &settings, repeats, &bar);
     if let Some(b) = bar {
         b.finish_and_clear();
