@@ -14,8 +14,10 @@
 //! Everything goes into one folder: `report.md`, one SVG per plot and a CSV
 //! of every measured point.
 
+pub mod conditioning;
 pub mod extreme;
 pub mod leaves_out;
+pub mod machine;
 pub mod problems;
 pub mod stability;
 pub mod study;
@@ -50,6 +52,8 @@ pub struct Config {
     /// Fraction of each extreme scene's duration simulated (1 in the
     /// reports; tests take less).
     pub extreme_time: f64,
+    /// Random draws of the conditioning study ([`conditioning`]).
+    pub conditioning_draws: usize,
 }
 
 fn logspace(a: f64, b: f64, per_decade: usize) -> Vec<f64> {
@@ -73,6 +77,7 @@ impl Config {
             chain: 20,
             cost_steps: (300, 3),
             extreme_time: 1.0,
+            conditioning_draws: 3,
         }
     }
 
@@ -89,6 +94,7 @@ impl Config {
             chain: 20,
             cost_steps: (2000, 5),
             extreme_time: 1.0,
+            conditioning_draws: 3,
         }
     }
 
@@ -105,6 +111,7 @@ impl Config {
             chain: 5,
             cost_steps: (10, 1),
             extreme_time: 0.02,
+            conditioning_draws: 2,
         }
     }
 }
@@ -146,75 +153,120 @@ pub(crate) fn progress(show: bool, n: u64) -> Option<indicatif::ProgressBar> {
     crate::run::progress_bar(show, n, 0)
 }
 
-/// Run the whole sweep on `problem`.
+/// Run the whole sweep on `problem` in `rounds` interleaved rounds
+/// (`ABCABC…`, so that a change of the machine's load hits every setting
+/// alike): the point of each setting carries the minimum and median wall
+/// time over its rounds. A setting whose run failed, or cost over a
+/// second, is not repeated (its timing noise is small next to its cost).
 pub fn sweep(
     problem: &Problem,
     settings: &[Setting],
-    repeats: usize,
+    rounds: usize,
     bar: &Option<indicatif::ProgressBar>,
 ) -> Vec<Point> {
-    settings
+    let mut points: Vec<Point> = settings
         .iter()
         .map(|s| {
-            let p = study::measure(problem, s, repeats);
+            let p = study::measure(problem, s, 1);
             if let Some(b) = bar {
                 b.inc(1);
             }
             p
         })
-        .collect()
+        .collect();
+    let mut walls: Vec<Vec<f64>> = points.iter().map(|p| vec![p.wall]).collect();
+    for _ in 1..rounds.max(1) {
+        for (k, s) in settings.iter().enumerate() {
+            if points[k].finished && points[k].wall <= 1.0 {
+                walls[k].push(study::trajectory(problem, s).2);
+            }
+        }
+    }
+    for (p, w) in points.iter_mut().zip(walls.iter_mut()) {
+        w.sort_by(f64::total_cmp);
+        p.wall_min = w[0];
+        p.wall = w[w.len() / 2];
+    }
+    points
 }
 
-/// CSV of points.
+/// CSV of points: one row per run, with its status and why.
 pub fn points_csv(points: &[Point]) -> String {
-    let mut s =
-        String::from("problem,integrator,dt,rtol,max_error,median_wall_s,evaluations,finished\n");
+    let mut s = String::from(
+        "problem,integrator,dt,rtol,atol,max_error,final_error,median_wall_s,min_wall_s,evaluations,finished,status,reason\n",
+    );
     for p in points {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             p.problem,
             p.integrator,
             p.dt.map_or(String::new(), |d| d.to_string()),
             p.rtol.map_or(String::new(), |d| d.to_string()),
+            p.rtol.map_or(String::new(), |d| (d * 1e-3).to_string()),
             p.error,
+            p.final_error,
             p.wall,
+            p.wall_min,
             p.evaluations,
-            p.finished
+            p.finished,
+            p.status.as_str(),
+            p.reason.replace(',', ";")
         );
     }
     s
 }
 
-/// The two work-precision plots of one problem; returns their file names.
+/// The two work-precision plots of one problem; returns their file names
+/// and the markdown under them. Only `ok` (filled) and `below-reference`
+/// (hollow) points are drawn, over the reference's floor (shaded, the
+/// reference's stated accuracy × 10); the axes span them alone. The other
+/// runs are listed under the plot with their reason, and a method with no
+/// `ok` point is named.
 pub fn work_precision_plots(
     dir: &Path,
     problem: &str,
     points: &[Point],
-) -> Result<[String; 2], String> {
+    reference_accuracy: f64,
+) -> Result<([String; 2], String), String> {
     let mut names: Vec<&str> = Vec::new();
     for p in points {
         if !names.contains(&p.integrator.as_str()) {
             names.push(&p.integrator);
         }
     }
+    let drawn = |n: &str| -> Vec<&Point> {
+        points
+            .iter()
+            .filter(|p| p.integrator == n && p.status.plotted())
+            .collect()
+    };
     let series = |cost: &dyn Fn(&Point) -> f64| -> Vec<Series> {
         names
             .iter()
             .map(|n| Series {
                 label: n.to_string(),
-                points: points
-                    .iter()
-                    .filter(|p| p.integrator == *n && p.finished)
-                    .map(|p| (cost(p), p.error))
-                    .collect(),
+                points: drawn(n).iter().map(|p| (cost(p), p.error)).collect(),
                 markers: true,
             })
             .collect()
     };
+    let marks = plot::Marks {
+        hollow: names
+            .iter()
+            .map(|n| {
+                drawn(n)
+                    .iter()
+                    .map(|p| p.status == study::Status::BelowReference)
+                    .collect()
+            })
+            .collect(),
+        floor: Some(10.0 * reference_accuracy),
+        floor_label: "reference floor (10× its accuracy)".into(),
+    };
     let time = format!("work-precision-{problem}-time.svg");
     let evals = format!("work-precision-{problem}-evaluations.svg");
-    plot::line_chart(
+    plot::line_chart_marked(
         &dir.join(&time),
         &LineChart {
             title: format!("{problem}: max position error against median wall time"),
@@ -224,8 +276,9 @@ pub fn work_precision_plots(
             log_y: true,
             series: series(&|p| p.wall.max(1e-7)),
         },
+        &marks,
     )?;
-    plot::line_chart(
+    plot::line_chart_marked(
         &dir.join(&evals),
         &LineChart {
             title: format!("{problem}: max position error against force evaluations"),
@@ -235,12 +288,49 @@ pub fn work_precision_plots(
             log_y: true,
             series: series(&|p| p.evaluations as f64),
         },
+        &marks,
     )?;
-    Ok([time, evals])
+    Ok(([time, evals], excluded_text(points)))
 }
 
-/// Measured orders per integrator of one problem's points.
-pub fn orders(points: &[Point]) -> Vec<(String, Option<f64>)> {
+/// The markdown list of the runs a plot leaves out, and of the methods
+/// without an `ok` run.
+pub fn excluded_text(points: &[Point]) -> String {
+    let mut md = String::new();
+    let left: Vec<&Point> = points.iter().filter(|p| !p.status.plotted()).collect();
+    if !left.is_empty() {
+        let _ = writeln!(md, "Not plotted ({} runs):\n", left.len());
+        for p in left {
+            let _ = writeln!(
+                md,
+                "- {} {}: **{}**, {}",
+                p.integrator,
+                study::setting_label(p),
+                p.status.as_str(),
+                p.reason
+            );
+        }
+        let _ = writeln!(md);
+    }
+    let mut names: Vec<&str> = Vec::new();
+    for p in points {
+        if !names.contains(&p.integrator.as_str()) {
+            names.push(&p.integrator);
+        }
+    }
+    for n in names {
+        if !points
+            .iter()
+            .any(|p| p.integrator == n && p.status == study::Status::Ok)
+        {
+            let _ = writeln!(md, "**{n} has no `ok` run on this problem.**\n");
+        }
+    }
+    md
+}
+
+/// The order verdict per integrator of one problem's (classified) points.
+pub fn orders(points: &[Point]) -> Vec<(String, study::OrderVerdict)> {
     let mut names: Vec<String> = Vec::new();
     for p in points {
         if !names.contains(&p.integrator) {
@@ -255,9 +345,18 @@ pub fn orders(points: &[Point]) -> Vec<(String, Option<f64>)> {
                 .filter(|p| p.integrator == n)
                 .cloned()
                 .collect();
-            (n, study::measured_order(&mine))
+            (n, study::order_verdict(&mine))
         })
         .collect()
+}
+
+/// The markdown of a problem's reference: its method, the independent
+/// check, and their difference (the stated accuracy).
+pub fn reference_text(problem: &Problem) -> String {
+    format!(
+        "Reference: {}. Independent check: {}. Largest difference over the output times: **{:.2e} m** — the reference's stated accuracy; errors within 10× of it are `below-reference`. Scale: {:.3} m (an error above it is `diverged`).\n",
+        problem.reference_kind, problem.reference_check, problem.reference_accuracy, problem.scale
+    )
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> Result<PathBuf, String> {
@@ -277,11 +376,11 @@ fn extreme_table(
     let names: Vec<&'static str> = crate::integrator_names().collect();
     let _ = writeln!(
         md,
-        "\n### Extreme scenes\n\nThe extreme scenes of issue 6 (`sim::scenes::stiff`), each at one step, every integrator wrapped in the blow-up guard (`integrate::Guarded`). \
+        "\n### Extreme scenes\n\nThe extreme scenes (`sim::scenes::stiff`), each at one step, every integrator wrapped in the blow-up guard (`integrate::Guarded`). \
          None of them has an energy source, so a method **survives** when every step is accepted: the state stays finite and the total energy never exceeds `E₀ + 10·max(|E₀|, T₀, V_e₀)` \
          (room for a stable symplectic method's bounded oscillation; an instability grows geometrically past it). \
          ✓: survived (final energy change over that scale, wall time); ✗: the typed error and the simulated time it struck. \
-         `h ω_max` is the step times the scene's highest frequency at its start (explicit limits: 2 for symplectic Euler and Verlet, 2.83 for RK4, none undamped for Euler and midpoint); adaptive methods take the step as their output interval.\n"
+         `h ω_max` is the step times the scene's highest undamped frequency at its start. The undamped explicit limits are 2 for symplectic Euler and Verlet, 2.83 for RK4, none for Euler and midpoint; damping lowers the limit of symplectic Euler and Verlet (to `(√(c² + 4ω²) − c)/ω²` for damping rate `c`) and gives Euler and midpoint one, so these are not the binding limits of a damped scene (the stiff chain's are measured against its damped theory above). Adaptive methods take the step as their output interval.\n"
     );
     let _ = write!(md, "| scene | step (h ω_max) | duration |");
     for n in &names {
@@ -369,6 +468,7 @@ pub fn general(
 ) -> Result<PathBuf, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let started = std::time::Instant::now();
+    let load_before = machine::load_average();
     let mut md = String::new();
     let _ = writeln!(md, "# phasespace report\n");
     let _ = writeln!(
@@ -379,7 +479,7 @@ pub fn general(
     let _ = writeln!(md, "## Error against run time\n");
     let _ = writeln!(
         md,
-        "Error: maximum over the output times and particles of `|x − x_ref|` (m). Cost: median wall time of {} runs, and force evaluations. \
+        "Error: maximum over the output times and particles of `|x − x_ref|` (m); the CSV also has the error at the final time. Cost: wall time over {} interleaved rounds of the whole sweep (median plotted, minimum in the CSV), and force evaluations. \
          Fixed-step methods take `m` steps per output interval (`m` in {:?}); adaptive ones are swept over `rtol` in {:?} with `atol = rtol·1e-3`.\n",
         config.repeats, config.per_output, config.rtols
     );
@@ -402,24 +502,49 @@ pub fn general(
     let bar = progress(show_progress, total);
     let mut all_points = Vec::new();
     let mut order_rows = Vec::new();
+    let mut cond_csv = String::from("problem,t,separation,growth\n");
     for (problem, s) in &problems {
-        let points = sweep(problem, s, config.repeats, &bar);
-        let [time, evals] = work_precision_plots(dir, &problem.name, &points)?;
+        let mut points = sweep(problem, s, config.repeats, &bar);
+        study::classify(&mut points, problem.scale, problem.reference_accuracy);
+        let ([time, evals], excluded) =
+            work_precision_plots(dir, &problem.name, &points, problem.reference_accuracy)?;
         let _ = writeln!(
             md,
-            "### {} (reference: {})\n\n![]({time})\n![]({evals})\n",
-            problem.name, problem.reference_kind
+            "### {}\n\n{}\n![]({time})\n![]({evals})\n\nFilled: `ok`; hollow: `below-reference`; grey band: the reference's floor.\n\n{excluded}",
+            problem.name,
+            reference_text(problem)
         );
+        let c = conditioning::measure(
+            problem,
+            &Setting::Adaptive {
+                name: "dop853".into(),
+                rtol: 1e-12,
+            },
+            1e-10,
+            config.conditioning_draws,
+        );
+        let _ = writeln!(md, "Conditioning: {}\n", c.describe(1e-6));
+        for (t, sep) in &c.separation {
+            let _ = writeln!(
+                cond_csv,
+                "{},{t},{sep},{}",
+                problem.name,
+                sep / c.perturbation
+            );
+        }
         for (name, order) in orders(&points) {
             order_rows.push((problem.name.clone(), name, order));
         }
         all_points.extend(points);
     }
+    write(dir, "conditioning.csv", &cond_csv)?;
     write(dir, "work-precision.csv", &points_csv(&all_points))?;
     let _ = writeln!(md, "### Measured order of convergence\n");
     let _ = writeln!(
         md,
-        "Slope of log error against log dt (fixed step) or minus the slope against log evaluations (adaptive), over points with error in [1e-11, 1e-1].\n"
+        "From `ok` runs only. Fixed step: the local order `ln(e(h)/e(h/2))/ln 2` of each halving (in brackets, coarse to fine), and the order when the last two agree within ±0.3 (`settled`). \
+         Adaptive: minus the slope of log error against log evaluations, and the slope of log error against log rtol; `stability-bound` when the evaluations stay within 2× across two or more decades of rtol, growing at most half as fast as accuracy would make them (`rtol^(−1/q)`, q = 5 or 8) \
+         (the step is set by stability, not accuracy, and no order is measured). No order outside [0.5, 12] is given without a label.\n"
     );
     let mut names: Vec<String> = Vec::new();
     for (_, n, _) in &order_rows {
@@ -432,21 +557,31 @@ pub fn general(
         let _ = write!(md, " {} |", p.name);
     }
     let _ = writeln!(md, "\n|---|{}", "---|".repeat(problems.len()));
-    let mut order_csv = String::from("problem,integrator,measured_order\n");
+    let mut order_csv =
+        String::from("problem,integrator,order,label,local_orders,error_vs_rtol_slope\n");
     for n in &names {
         let _ = write!(md, "| {n} |");
         for (p, _) in &problems {
             let o = order_rows
                 .iter()
                 .find(|(q, m, _)| *q == p.name && m == n)
-                .and_then(|r| r.2);
-            let _ = write!(md, " {} |", o.map_or("—".into(), |o| format!("{o:.2}")));
-            let _ = writeln!(
-                order_csv,
-                "{},{n},{}",
-                p.name,
-                o.map_or(String::new(), |o| o.to_string())
-            );
+                .map(|r| &r.2);
+            let _ = write!(md, " {} |", o.map_or("—".into(), |o| o.cell()));
+            if let Some(o) = o {
+                let _ = writeln!(
+                    order_csv,
+                    "{},{n},{},{},{},{}",
+                    p.name,
+                    o.order.map_or(String::new(), |v| v.to_string()),
+                    o.label,
+                    o.local
+                        .iter()
+                        .map(|v| format!("{v:.3}"))
+                        .collect::<Vec<_>>()
+                        .join(" "),
+                    o.rtol_slope.map_or(String::new(), |v| v.to_string())
+                );
+            }
         }
         let _ = writeln!(md);
     }
@@ -457,7 +592,7 @@ pub fn general(
     let _ = writeln!(
         md,
         "chain of {} particles (m = 1e-3 kg, kd = 10 N·s/m); green: 2000 steps stay finite and every speed below 100 m/s; red: not. \
-         Black: the theoretical limit `h*(ks)` of the fastest mode, `ω_max = 2√(ks/m) sin((2n−1)π/(4n+2))` (see `report::stability`). \
+         Black: the theoretical limit `h*(ks)` of the fastest mode **with its damping** (`ẍ = −ω²x − (kd/ks)ω²ẋ`, the binding limit), `ω_max = 2√(ks/m) sin((2n−1)π/(4n+2))` (see `report::stability`); the undamped limit is in the table below the maps. \
          Adaptive methods are not mapped: their controller keeps the step inside the stability region (at the cost of evaluations).\n",
         config.chain
     );
@@ -503,6 +638,51 @@ pub fn general(
         let _ = writeln!(md, "![]({file})");
     }
     write(dir, "stability.csv", &stab_csv)?;
+    let _ = writeln!(
+        md,
+        "\nThe boundary per ks row, measured by bisection on dt (to 2 %) on the simulated chain, against the theoretical limit with damping (the binding one; the line of the maps) and without it:\n\n| integrator | ks (N/m) | h* with damping (s) | h* undamped (s) | measured (s) | measured / theory |\n|---|---|---|---|---|---|"
+    );
+    let mut limits_csv =
+        String::from("integrator,ks,theory_damped_dt,theory_undamped_dt,measured_dt,ratio\n");
+    for name in fixed_methods() {
+        for &ks in &config.ks {
+            let theory = stability::limit(name, config.chain, ks);
+            let undamped = stability::undamped_limit(name, config.chain, ks);
+            let measured = stability::measured_limit(name, config.chain, ks);
+            let ratio = match (measured, theory) {
+                (Some(m), Some(t)) => Some(m / t),
+                _ => None,
+            };
+            let f = |v: Option<f64>| {
+                v.map_or("none below h ω = 1e3".to_string(), |v| format!("{v:.3e}"))
+            };
+            let _ = writeln!(
+                md,
+                "| {name} | {ks:.0e} | {} | {} | {} | {} |",
+                f(theory),
+                f(undamped),
+                measured.map_or(
+                    if theory.is_none() {
+                        "not bisected (no limit in theory)".to_string()
+                    } else {
+                        "no bracket found".to_string()
+                    },
+                    |v| format!("{v:.3e}")
+                ),
+                ratio.map_or("—".into(), |r| format!("{r:.3}"))
+            );
+            let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+            let _ = writeln!(
+                limits_csv,
+                "{name},{ks},{},{},{},{}",
+                o(theory),
+                o(undamped),
+                o(measured),
+                o(ratio)
+            );
+        }
+    }
+    write(dir, "stability-limits.csv", &limits_csv)?;
     extreme_table(dir, &mut md, &extreme_cases, &bar)?;
 
     // 3. What a scene leaves out.
@@ -565,7 +745,8 @@ pub fn general(
     }
     let _ = writeln!(
         md,
-        "\nReport computed in {:.1} s.",
+        "\n{}\n\nReport computed in {:.1} s.",
+        machine::header(&load_before),
         started.elapsed().as_secs_f64()
     );
     write(dir, "report.md", &md)
