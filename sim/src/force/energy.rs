@@ -39,7 +39,7 @@ mod batch;
 mod pairs;
 
 use super::{Force, ForceContext, JacobianSink, PotentialKind, Stiffness};
-use crate::constraint::Constraint;
+use crate::constraint::{Constraint, ConstraintEval, ConstraintSecond};
 use crate::parallel::{self, SlabSchedule};
 use crate::{error, SimError, Vec3};
 use nalgebra::Matrix3;
@@ -115,10 +115,10 @@ const PARALLEL_MIN_FORCES: usize = 1024;
 impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
     /// Add this force into a window of the accumulators that starts at
     /// particle `base`.
-    #[inline(always)]
+    #[inline]
     fn add_into(&self, ctx: &ForceContext, f: &mut [Vec3], base: usize) {
         let (x, v) = self.gather(ctx);
-        let t = self.terms(&x, &v, ctx.t);
+        let t = self.terms_out_of_line(&x, &v, ctx.t);
         for (t, &p) in t.iter().zip(&self.particles) {
             f[p - base] += t;
         }
@@ -132,9 +132,24 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> EnergyForce<C, N, D> {
     fn terms(&self, x: &[Vec3; N], v: &[Vec3; N], t: f64) -> [Vec3; N] {
         let arr = |s: &[Vec3; N]| s.map(|p| [p.x, p.y, p.z]);
         let param = |p: usize| self.constraint.parameter(p);
-        if let Some(terms) = C::force_lanes(param, self.ks, self.kd, &arr(x), &arr(v), t) {
-            return terms.map(|[a, b, c]| Vec3::new(a, b, c));
+        match C::force_lanes(param, self.ks, self.kd, &arr(x), &arr(v), t) {
+            Some(terms) => terms.map(|[a, b, c]| Vec3::new(a, b, c)),
+            None => self.terms_by_eval(x, v, t),
         }
+    }
+
+    /// [`terms`](Self::terms), not inlined: the one scalar copy of the
+    /// force program that the force-by-force paths of a group call.
+    #[inline(never)]
+    fn terms_out_of_line(&self, x: &[Vec3; N], v: &[Vec3; N], t: f64) -> [Vec3; N] {
+        self.terms(x, v, t)
+    }
+
+    /// [`terms`](Self::terms) from [`Constraint::eval`], for a constraint
+    /// without a force program (out of line: the generated constraints
+    /// never take it).
+    #[inline(never)]
+    fn terms_by_eval(&self, x: &[Vec3; N], v: &[Vec3; N], t: f64) -> [Vec3; N] {
         let e = self.constraint.eval(x, v, t);
         let mut out = [Vec3::zeros(); N];
         for k in 0..D {
@@ -167,7 +182,6 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
         Ok(())
     }
 
-    #[inline]
     fn apply(&self, ctx: &ForceContext, f: &mut [Vec3]) {
         self.add_into(ctx, f, 0);
     }
@@ -175,7 +189,11 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
     fn prepare(forces: &[Self], cache: &mut EnergyCache<C, N, D>) {
         cache.layout = batch::Layout::new(forces);
         cache.schedule = None;
-        cache.pairs = pairs::cache(forces);
+        cache.pairs = if const { pairs::MirroredPair::<C, N, D>::IS } {
+            pairs::cache(forces)
+        } else {
+            None
+        };
     }
 
     /// The group by the batched kernel of `batch`, its pieces on a
@@ -193,9 +211,13 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
             // Not prepared for this group (a direct call): derive it now.
             Self::prepare(forces, cache);
         }
-        if let Some(springs) = cache.pairs.as_mut() {
-            let law = pairs::Pairs { forces, t: ctx.t };
-            return law.apply(springs, ctx, f);
+        // A constant condition: only mirrored pairs instantiate the spring
+        // kernel with their law.
+        if const { pairs::MirroredPair::<C, N, D>::IS } {
+            if let Some(springs) = cache.pairs.as_mut() {
+                let law = pairs::Pairs { forces, t: ctx.t };
+                return law.apply(springs, ctx, f);
+            }
         }
         if !cache.layout.usable {
             // Too large for the compact layout: the plain loop.
@@ -210,9 +232,13 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
         let schedule = cache.schedule.as_ref().expect("built above");
         let layout = &cache.layout;
         let par = parallel::current().at_least(forces.len(), PARALLEL_MIN_FORCES);
-        schedule.run(par, [f], &|items, base, [f]| {
+        let body = |items: &[u32], base: usize, [f]: [&mut [Vec3]; 1]| {
             batch::tile(forces, layout, items, ctx, base, f);
-        });
+        };
+        // Through `dyn`: the schedule (and the thread pool's jobs under it)
+        // is instantiated once, not once per constraint.
+        let body: &Tile<'_> = &body;
+        schedule.run(par, [f], &body);
     }
 
     fn potential_kind(&self) -> PotentialKind {
@@ -228,67 +254,86 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Force for EnergyForce<
     fn add_jacobians(&self, ctx: &ForceContext, mode: Stiffness, sink: &mut dyn JacobianSink) {
         let (x, v) = self.gather(ctx);
         let (e, h) = self.constraint.eval_second(&x, &v, ctx.t);
-        let mut s = [0.0; D];
-        for (k, sk) in s.iter_mut().enumerate() {
-            *sk = -self.ks * e.c[k] - self.kd * e.cdot[k];
-        }
-        // Block (i, j) of ∂f/∂x and ∂f/∂v.
-        #[allow(clippy::needless_range_loop)] // k indexes four parallel arrays
-        let block = |i: usize, j: usize| {
-            let mut kx = Matrix3::zeros();
-            let mut kv = Matrix3::zeros();
-            for k in 0..D {
-                let ji = e.jac[k][i];
-                kx -= ji * e.jac[k][j].transpose() * self.ks;
-                kv -= ji * e.jac[k][j].transpose() * self.kd;
-                if mode == Stiffness::Exact {
-                    kx -= ji * h.dcdot_dx[k][j].transpose() * self.kd;
-                }
-                kx += h.hess[k][i][j] * s[k];
-            }
-            (kx, kv)
-        };
-        match mode {
-            Stiffness::Exact => {
-                for i in 0..N {
-                    for j in 0..N {
-                        let (kx, kv) = block(i, j);
-                        sink.add_block(self.particles[i], self.particles[j], &kx, &kv);
-                    }
-                }
-            }
-            Stiffness::Definite => {
-                // Project the symmetric 3N × 3N stiffness onto its negative
-                // semi-definite part: K̃ = Q min(Λ, 0) Qᵀ.
-                let mut k = nalgebra::DMatrix::<f64>::zeros(3 * N, 3 * N);
-                let mut kvs = Vec::with_capacity(N * N);
-                for i in 0..N {
-                    for j in 0..N {
-                        let (kx, kv) = block(i, j);
-                        k.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(&kx);
-                        kvs.push(kv);
-                    }
-                }
-                let k = (&k + k.transpose()) * 0.5;
-                let projected = if k.iter().all(|e| e.is_finite()) {
-                    let mut eig = nalgebra::SymmetricEigen::new(k);
-                    eig.eigenvalues.apply(|l| *l = l.min(0.0));
-                    eig.recompose()
-                } else {
-                    k // non-finite: passed on, the solve refuses it
-                };
-                for i in 0..N {
-                    for j in 0..N {
-                        let kx: Matrix3<f64> =
-                            projected.fixed_view::<3, 3>(3 * i, 3 * j).into_owned();
-                        sink.add_block(self.particles[i], self.particles[j], &kx, &kvs[i * N + j]);
-                    }
-                }
-            }
-        }
+        jacobian_blocks(&self.particles, self.ks, self.kd, &e, &h, mode, sink);
     }
 
     fn has_jacobians(&self) -> bool {
         true
+    }
+}
+
+/// The body of an energy-force group's slab schedule, as a trait object.
+type Tile<'a> = dyn Fn(&[u32], usize, [&mut [Vec3]; 1]) + Sync + 'a;
+
+/// The blocks `∂fᵢ/∂xⱼ`, `∂fᵢ/∂vⱼ` of one energy force (module docs) from
+/// its `C`, `J`, `Ċ` (`e`) and second derivatives (`h`), into `sink`.
+/// Generic in `N` and `D` only, and out of line: one copy for all
+/// constraints of a shape.
+#[inline(never)]
+fn jacobian_blocks<const N: usize, const D: usize>(
+    particles: &[usize; N],
+    ks: f64,
+    kd: f64,
+    e: &ConstraintEval<N, D>,
+    h: &ConstraintSecond<N, D>,
+    mode: Stiffness,
+    sink: &mut dyn JacobianSink,
+) {
+    let mut s = [0.0; D];
+    for (k, sk) in s.iter_mut().enumerate() {
+        *sk = -ks * e.c[k] - kd * e.cdot[k];
+    }
+    // Block (i, j) of ∂f/∂x and ∂f/∂v.
+    #[allow(clippy::needless_range_loop)] // k indexes four parallel arrays
+    let block = |i: usize, j: usize| {
+        let mut kx = Matrix3::zeros();
+        let mut kv = Matrix3::zeros();
+        for k in 0..D {
+            let ji = e.jac[k][i];
+            kx -= ji * e.jac[k][j].transpose() * ks;
+            kv -= ji * e.jac[k][j].transpose() * kd;
+            if mode == Stiffness::Exact {
+                kx -= ji * h.dcdot_dx[k][j].transpose() * kd;
+            }
+            kx += h.hess[k][i][j] * s[k];
+        }
+        (kx, kv)
+    };
+    match mode {
+        Stiffness::Exact => {
+            for i in 0..N {
+                for j in 0..N {
+                    let (kx, kv) = block(i, j);
+                    sink.add_block(particles[i], particles[j], &kx, &kv);
+                }
+            }
+        }
+        Stiffness::Definite => {
+            // Project the symmetric 3N × 3N stiffness onto its negative
+            // semi-definite part: K̃ = Q min(Λ, 0) Qᵀ.
+            let mut k = nalgebra::DMatrix::<f64>::zeros(3 * N, 3 * N);
+            let mut kvs = Vec::with_capacity(N * N);
+            for i in 0..N {
+                for j in 0..N {
+                    let (kx, kv) = block(i, j);
+                    k.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(&kx);
+                    kvs.push(kv);
+                }
+            }
+            let k = (&k + k.transpose()) * 0.5;
+            let projected = if k.iter().all(|e| e.is_finite()) {
+                let mut eig = nalgebra::SymmetricEigen::new(k);
+                eig.eigenvalues.apply(|l| *l = l.min(0.0));
+                eig.recompose()
+            } else {
+                k // non-finite: passed on, the solve refuses it
+            };
+            for i in 0..N {
+                for j in 0..N {
+                    let kx: Matrix3<f64> = projected.fixed_view::<3, 3>(3 * i, 3 * j).into_owned();
+                    sink.add_block(particles[i], particles[j], &kx, &kvs[i * N + j]);
+                }
+            }
+        }
     }
 }

@@ -1,8 +1,8 @@
 //! The AVX2 form of the batched energy-force kernel ([`super::batch`]):
 //! four forces of a piece per 256-bit register, through the force program
-//! the compiler generates ([`Constraint::force_lanes`]; the lane program
-//! [`Constraint::eval_lanes`] for a constraint without one), for CPUs
-//! without AVX-512 (AMD Zen 1–4, Intel client cores).
+//! the compiler generates ([`Constraint::force_lanes`]; a constraint
+//! without one takes the portable kernel), for CPUs without AVX-512 (AMD
+//! Zen 1–4, Intel client cores).
 //!
 //! # The lanes
 //!
@@ -64,8 +64,7 @@
 //! s_k = −ks C_k − kd Ċ_k,    T_i = Σ_k s_k J_ki          (the terms of EnergyForce::terms)
 //! ```
 //!
-//! as the compiler simplified them (for a constraint without a force
-//! program, the lane program's `C`, `J` and `Ċ` are combined so), each
+//! as the compiler simplified them, each
 //! interleaved back into storage order ([`layout::avx2::interleave4`]) and
 //! stored in the piece's term buffer. `ks`, `kd` and the parameters are splatted from
 //! the piece's copy of its first force when the piece is uniform, gathered
@@ -392,15 +391,11 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
                 gather(|j| forces[piece.at(k + j.min(m - 1))].constraint.parameter(p))
             }
         };
-        // The force program where the constraint has one (EnergyForce::
-        // terms' arithmetic), else the lane program's C, J, Ċ combined as
-        // EnergyForce::terms does: s_k = −ks C_k − kd Ċ_k, T_i = Σ_k s_k J_ki.
-        let lane_terms: [[F64x4; 3]; N] = match C::force_lanes(param, ks, kd, &xs, &vs, time) {
-            Some(t) => t,
-            None => match C::eval_lanes(param, &xs, &vs, time) {
-                Some(e) => e.terms(ks, kd),
-                None => return false,
-            },
+        // The force program (EnergyForce::terms' arithmetic). A constraint
+        // without one goes to the portable kernel: no second lane program
+        // is compiled here for it.
+        let Some(lane_terms) = C::force_lanes(param, ks, kd, &xs, &vs, time) else {
+            return false;
         };
         // Back in storage order.
         for (i, terms) in terms.iter_mut().enumerate() {

@@ -211,21 +211,22 @@ pub(super) unsafe fn piece_add<C: Constraint<N, D>, const N: usize, const D: usi
                 vs[i] = load8(v.as_ptr().add(at), m);
             }
         }
-        let (ks, kd, e) = if piece.uniform {
-            let c = &head.constraint;
-            let e = C::eval_lanes(|p| F64x8::splat(c.parameter(p)), &xs, &vs, time);
-            (F64x8::splat(head.ks), F64x8::splat(head.kd), e)
+        // One call of the lane program (one inlined copy) for uniform and
+        // per-force constants alike.
+        let lane = |j: usize| &forces[piece.at(k + j.min(m - 1))];
+        let (ks, kd) = if piece.uniform {
+            (F64x8::splat(head.ks), F64x8::splat(head.kd))
         } else {
-            let lane = |j: usize| &forces[piece.at(k + j.min(m - 1))];
-            let e = C::eval_lanes(
-                |p| gather(|j| lane(j).constraint.parameter(p)),
-                &xs,
-                &vs,
-                time,
-            );
-            (gather(|j| lane(j).ks), gather(|j| lane(j).kd), e)
+            (gather(|j| lane(j).ks), gather(|j| lane(j).kd))
         };
-        let Some(e) = e else {
+        let param = |p: usize| {
+            if piece.uniform {
+                F64x8::splat(head.constraint.parameter(p))
+            } else {
+                gather(|j| lane(j).constraint.parameter(p))
+            }
+        };
+        let Some(e) = C::eval_lanes(param, &xs, &vs, time) else {
             return false;
         };
         // EnergyForce::terms, lane by lane, back in storage order. The

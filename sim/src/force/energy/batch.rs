@@ -209,8 +209,17 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Layout<C, N, D> {
             }
             j += len;
         }
+        // Sorted through a key vector of plain tuples: a sort over the
+        // pieces themselves would instantiate the sort for every constraint.
         let lowest = |p: &Piece<C, N, D>| p.head.particles.iter().copied().min();
-        pieces.sort_by_key(|p| (lowest(p), p.first));
+        let mut keys: Vec<(Option<usize>, u32, usize)> = (pieces.iter().enumerate())
+            .map(|(j, p)| (lowest(p), p.first, j))
+            .collect();
+        keys.sort_unstable();
+        let mut slots: Vec<Option<Piece<C, N, D>>> = pieces.into_iter().map(Some).collect();
+        let pieces: Vec<Piece<C, N, D>> = (keys.iter())
+            .map(|&(_, _, j)| slots[j].take().expect("each piece once"))
+            .collect();
         singles.sort_unstable();
         Self {
             pieces,
@@ -416,7 +425,12 @@ fn tile_lanes<C: Constraint<N, D>, const N: usize, const D: usize>(
     }
 }
 
-#[inline(always)]
+/// The pieces `items` by the portable kernel: each force's terms by the
+/// scalar force program in a loop the compiler vectorises, then the
+/// scatter. Out of line, one copy per constraint for every instruction set
+/// (a lane kernel falls back to it for a constraint without a lane
+/// program).
+#[inline(never)]
 fn tile_with<C: Constraint<N, D>, const N: usize, const D: usize>(
     forces: &[EnergyForce<C, N, D>],
     layout: &Layout<C, N, D>,
@@ -443,16 +457,17 @@ fn piece_terms<C: Constraint<N, D>, const N: usize, const D: usize>(
     ctx: &ForceContext,
     terms: &mut Terms<N>,
 ) {
+    // Each lane reads its own force (a uniform piece's are all equal to
+    // its head): one copy of the inlined program, not one per way of
+    // reading the constants.
     let len = piece.len as usize;
-    let head = &piece.head;
-    if piece.uniform {
-        run_terms(len, head.particles, ctx, |_| head, terms);
-    } else if piece.stride == 1 {
-        let run = &forces[piece.first as usize..][..len];
-        run_terms(len, head.particles, ctx, |k| &run[k], terms);
-    } else {
-        run_terms(len, head.particles, ctx, |k| &forces[piece.at(k)], terms);
-    }
+    run_terms(
+        len,
+        piece.head.particles,
+        ctx,
+        |k| &forces[piece.at(k)],
+        terms,
+    );
 }
 
 /// The per-particle terms of the `len ≤ PIECE` forces `lane(k)` whose
@@ -472,6 +487,12 @@ fn run_terms<'a, C: Constraint<N, D>, const N: usize, const D: usize>(
     for k in 0..len {
         let x: [Vec3; N] = std::array::from_fn(|i| xs[i][k]);
         let v: [Vec3; N] = std::array::from_fn(|i| vs[i][k]);
+        // On x86-64 the lane kernels serve every generated constraint and
+        // this loop only the others: the out-of-line scalar program, not
+        // a second inlined copy of it.
+        #[cfg(target_arch = "x86_64")]
+        let t = lane(k).terms_out_of_line(&x, &v, ctx.t);
+        #[cfg(not(target_arch = "x86_64"))]
         let t = lane(k).terms(&x, &v, ctx.t);
         for (buf, t) in terms.iter_mut().zip(t) {
             buf[k] = t;

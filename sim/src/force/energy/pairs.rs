@@ -57,6 +57,18 @@ use crate::force::spring::{avx2::PairLaw, Isa, Law, Out, Run, State};
 use crate::force::ForceContext;
 use crate::Vec3;
 
+/// Whether `C` is a pair whose second slot mirrors the first
+/// (`N = 2`, `D = 1`, [`Constraint::MIRRORS`]` = [None, Some(0)]`): the
+/// constraints this path can serve. A constant, so that the callers test it
+/// in `if const { … }` and no other constraint instantiates the spring
+/// kernel with its law.
+pub(super) struct MirroredPair<C, const N: usize, const D: usize>(std::marker::PhantomData<C>);
+
+impl<C: Constraint<N, D>, const N: usize, const D: usize> MirroredPair<C, N, D> {
+    /// See [`MirroredPair`].
+    pub(super) const IS: bool = N == 2 && D == 1 && matches!(C::MIRRORS[N - 1], Some(0));
+}
+
 /// The spring-kernel cache of a group of `forces`, or `None` when the group
 /// is not a batched group of mirrored pairs on an AVX2 CPU.
 pub(super) fn cache<C: Constraint<N, D>, const N: usize, const D: usize>(
