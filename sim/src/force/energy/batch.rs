@@ -50,9 +50,22 @@
 //!   one per particle slot (the `a`-ends, then the `b`-ends, …): within a
 //!   sweep the particles are distinct and consecutive, and the sweeps run
 //!   one after the other, so they are correct when the ranges overlap (a
-//!   chain's `b` is the next link's `a`). A constraint without a lane
+//!   chain's `b` is the next link's `a`). A constraint without a force
 //!   program (a hand-written [`Constraint`]) takes this path on AVX-512
-//!   and AVX2 too (compiled for AVX2 where the CPU has it).
+//!   and AVX2 too. On x86-64, where the lane kernels serve every generated
+//!   constraint, the loop calls the one out-of-line scalar program instead
+//!   of inlining its own copy (a copy per constraint of what a CPU with
+//!   AVX2 never runs), and is not vectorised.
+//! * **What a constraint instantiates.** The kernels are generic in the
+//!   constraint, so every constraint type used as a force compiles its own
+//!   copy of them; they are written so that each of its programs is
+//!   inlined once: the force program on AVX2 lanes, the lane program on
+//!   AVX-512 lanes, the scalar force program (out of line, for the
+//!   force-by-force paths), `eval` (out of line, for a constraint without a
+//!   force program), `value` and `eval_second`. The slab schedule runs a
+//!   `dyn` body, and the Jacobian assembly is generic in `N` and `D` only,
+//!   so neither is compiled again per constraint. `benches/compile_cost.sh`
+//!   measures what a constraint costs to build.
 //! * **Threads.** Pieces are the items of a [`SlabSchedule`] (see
 //!   [`crate::parallel`]). A particle receives its terms in an order fixed
 //!   by the layout and the schedule, both functions of the forces alone,
