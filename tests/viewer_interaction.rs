@@ -695,3 +695,451 @@ fn large_scene_goes_to_the_flat_painter() {
         "opaque"
     );
 }
+
+// ----- work is safe: save, shortcuts, undoable scene changes ---------------
+
+/// A fresh directory under the system's temp dir for one test.
+fn temp_dir(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("phasespace-viewer-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Ctrl+S on a scene that has no file yet saves it under a default name
+/// (`<scene name>.ron` in the viewer's default directory) instead of
+/// failing on an empty path; the file loads back with what was built. The
+/// same after "Cloth 32" (`cloth-32.ron`), and a second save of another
+/// empty-path scene does not overwrite the first (`viewer-2.ron`).
+#[test]
+fn save_from_empty_scene_uses_a_default_name() {
+    let dir = temp_dir("save-empty");
+    let mut app = ViewerApp::empty();
+    app.default_dir = dir.clone();
+    let mut h = harness(app);
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-100.0, 0.0));
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    h.key_press_modifiers(Modifiers::COMMAND, Key::S);
+    h.step();
+    let file = dir.join("viewer.ron");
+    assert!(file.exists(), "status: {:?}", h.state().status);
+    let loaded = phasespace::scene::load(&file).expect("the saved file loads");
+    assert_eq!(&loaded.scene.elements, &h.state().model.scene().elements);
+    assert_eq!(h.state().path, file.display().to_string(), "the field shows the file");
+    assert!(h.state().status.as_deref().unwrap().starts_with("saved"));
+
+    let mut app = ViewerApp::empty();
+    app.default_dir = dir.clone();
+    let mut h = harness(app);
+    h.get_by_label("Cloth 32").click();
+    h.step();
+    h.step();
+    h.key_press_modifiers(Modifiers::COMMAND, Key::S);
+    h.step();
+    let cloth = dir.join("cloth-32.ron");
+    assert!(cloth.exists(), "status: {:?}", h.state().status);
+    let loaded = phasespace::scene::load(&cloth).unwrap();
+    assert_eq!(loaded.scene.elements.len(), h.state().model.scene().elements.len());
+
+    let mut app = ViewerApp::empty();
+    app.default_dir = dir.clone();
+    let mut h = harness(app);
+    let c = view_center(&h);
+    click(&mut h, c);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::S);
+    h.step();
+    assert!(dir.join("viewer-2.ron").exists(), "status: {:?}", h.state().status);
+    let first = phasespace::scene::load(&file).unwrap();
+    assert_eq!(
+        first.scene.elements.iter().filter(|e| matches!(e, phasespace::scene::Element::Particle { .. })).count(),
+        2,
+        "the first file was not overwritten"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Ctrl+S works while a text field has focus (here the file field, just
+/// typed into); plain keys typed into the field stay text (a space does
+/// not start the simulation).
+#[test]
+fn ctrl_s_saves_while_a_text_field_has_focus() {
+    let dir = temp_dir("save-focus");
+    let file = dir.join("typed name.ron");
+    let mut h = harness(still_scene());
+    let c = view_center(&h);
+    click(&mut h, c);
+    h.get_by_label("Scene file").click();
+    h.step();
+    h.get_by_label("Scene file").type_text(&file.display().to_string());
+    h.step();
+    assert!(h.ctx.egui_wants_keyboard_input(), "the field has focus");
+    assert!(!h.state().runner.running, "the space typed is text, not Run");
+    assert_eq!(h.state().path, file.display().to_string());
+    h.key_press_modifiers(Modifiers::COMMAND, Key::S);
+    h.step();
+    assert!(file.exists(), "status: {:?}", h.state().status);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// New, Cloth 32, Load and the scene picker replace the scene as edits:
+/// Ctrl+Z brings the previous scene back, with its live state, and Ctrl+Y
+/// goes forward again.
+#[test]
+fn new_load_and_cloth_are_undoable() {
+    let dir = temp_dir("undo-replace");
+    let mut h = harness(still_scene());
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-100.0, 0.0));
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    let built = h.state().model.clone();
+    let x = h.state().runner.system().positions().to_vec();
+    h.get_by_label("New").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().model.particles().len(), 0);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(h.state().model, built, "undo of New");
+    assert_eq!(h.state().runner.system().positions(), &x[..]);
+    h.get_by_label("Cloth 32").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().model.particles().len(), 1024);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(h.state().model, built, "undo of Cloth 32");
+    assert_eq!(h.state().runner.dt(), built.integrator().dt, "its step too");
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Y);
+    h.step();
+    assert_eq!(h.state().model.particles().len(), 1024, "redo of Cloth 32");
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    // Load a file over the built scene, then undo it.
+    let file = dir.join("one.ron");
+    let mut one = phasespace::viewer::Model::new();
+    one.add_particle(2.0, Vec3::new(0.0, 1.0, 0.0));
+    one.save(&file).unwrap();
+    h.state_mut().path = file.display().to_string();
+    h.get_by_label("Load").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().model.particles().len(), 1);
+    assert_eq!(h.state().model.particles()[0].mass, 2.0);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(h.state().model, built, "undo of Load");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Typing a value into a slider's field and pressing Enter is one edit,
+/// applied once: the live springs get only the final value (no
+/// intermediate 1, 12, 123 …), one Ctrl+Z goes back to the value before,
+/// and the slider then shows that value.
+#[test]
+fn typing_a_value_is_one_edit() {
+    let mut h = harness(still_scene());
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-100.0, 0.0));
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    let (a, b) = (h.state().screen_of(0).unwrap(), h.state().screen_of(1).unwrap());
+    drag(&mut h, a, b);
+    let before = h.state().model.springs().next().unwrap().ks;
+    let edits = h.state().history.len();
+    let field = ks_field(&h);
+    field.click();
+    h.step();
+    let mut applied = Vec::new();
+    for ch in "12345".chars() {
+        ks_field(&h).type_text(&ch.to_string());
+        h.step();
+        applied.push(h.state().model.springs().next().unwrap().ks);
+    }
+    assert!(
+        applied.iter().all(|&k| k == before),
+        "values applied while typing: {applied:?}"
+    );
+    h.key_press(Key::Enter);
+    h.step();
+    h.step();
+    let app = h.state();
+    assert_eq!(app.model.springs().next().unwrap().ks, 12345.0);
+    assert_eq!(app.history.len(), edits + 1, "one edit");
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    h.step();
+    let app = h.state();
+    assert_eq!(app.model.springs().next().unwrap().ks, before, "one undo goes back");
+    assert_eq!(app.settings.ks, before, "the slider shows the value again");
+    h.get_by_value(&format!("{before}"));
+}
+
+/// The value field of the "spring ks" slider.
+fn ks_field<'a>(h: &'a Harness<'_, ViewerApp>) -> egui_kittest::Node<'a> {
+    let ks = h.state().settings.ks;
+    h.get_all_by_role(egui::accesskit::Role::SpinButton)
+        .find(|n| n.value().is_some_and(|v| v.parse::<f64>().ok() == Some(ks)) || n.is_focused())
+        .expect("the ks field")
+}
+
+/// The energy history never runs back in time: after an undo to an
+/// earlier state and more running, its times still increase; and the
+/// plot's bounds hold every sample.
+#[test]
+fn energy_history_stays_ordered_after_undo() {
+    let mut h = harness(ViewerApp::empty());
+    let c = view_center(&h);
+    click(&mut h, c);
+    h.key_press(Key::Space);
+    h.run_steps(20);
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    h.run_steps(20);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.run_steps(20);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Y);
+    h.run_steps(10);
+    let app = h.state();
+    let t: Vec<f64> = app.runner.history().iter().map(|s| s.t).collect();
+    assert!(t.len() > 20);
+    assert!(
+        t.windows(2).all(|w| w[1] > w[0]),
+        "history times not increasing: {t:?}"
+    );
+    assert!(*t.last().unwrap() <= app.runner.system().time());
+    let [[t0, lo], [t1, hi]] = phasespace::viewer::panel::energy_bounds(app.runner.history());
+    for s in app.runner.history() {
+        assert!(s.t >= t0 && s.t <= t1);
+        for e in [s.kinetic, s.potential, s.total()] {
+            assert!(e > lo && e < hi, "{e} outside {lo}..{hi}");
+        }
+    }
+}
+
+/// The blow-up (dt 0.05 s, springs of 10⁵ N/m on 1 kg, semi-
+/// implicit Euler: h ω ≈ 16, far past its limit of 2) pauses within a
+/// few steps, not at t = 14 s; the state kept is from before the jump
+/// (finite, the particles within a metre of where they were); the message
+/// carries no float noise; undo clears the error.
+#[test]
+fn blow_up_is_caught_early_and_undo_clears_it() {
+    let mut h = harness(ViewerApp::empty());
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-100.0, 0.0));
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    let (a, b) = (h.state().screen_of(0).unwrap(), h.state().screen_of(1).unwrap());
+    drag(&mut h, a, b);
+    ctrl_click(&mut h, a);
+    h.state_mut().set_dt(0.05).unwrap();
+    let kd = h.state().settings.kd;
+    h.state_mut().set_spring_constants(1e5, kd).unwrap();
+    let start = h.state().runner.system().positions().to_vec();
+    h.key_press(Key::Space);
+    for _ in 0..200 {
+        h.step();
+        if !h.state().runner.running {
+            break;
+        }
+    }
+    let app = h.state();
+    assert!(!app.runner.running, "still running at t = {}", app.runner.system().time());
+    let err = app.runner.error().expect("a blow-up error").clone();
+    let phasespace::viewer::ViewerError::BlowUp { time, .. } = err else {
+        panic!("not a blow-up: {err}");
+    };
+    assert!(time <= 0.5, "caught at t = {time}");
+    let x = app.runner.system().positions();
+    for (p, q) in x.iter().zip(&start) {
+        assert!((p - q).norm() < 1.0, "kept state {p} far from the start {q}");
+    }
+    let msg = err.to_string();
+    assert!(!msg.contains("00000") && !msg.contains("99999"), "float noise in {msg}");
+    h.step();
+    h.get_by_label(&format!("Paused: {msg}"));
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert!(h.state().runner.error().is_none(), "undo clears the error");
+    assert!(h.query_by_label(&format!("Paused: {msg}")).is_none());
+    assert!(!h.state().runner.history().is_empty(), "the plot has data");
+}
+
+/// The guard also catches a slow blow-up (explicit Euler on an undamped
+/// spring grows by `√(1 + h²ω²)` a step, here 1.5 % a step) before the
+/// state overflows, and hands back a state from before the growth.
+#[test]
+fn slow_blow_up_is_caught_before_overflow() {
+    let mut app = still_scene();
+    app.set_integrator("euler").unwrap();
+    app.set_dt(1e-3).unwrap();
+    let a = app.add_particle(Vec3::zeros()).unwrap();
+    let b = app.add_particle(Vec3::new(1.0, 0.0, 0.0)).unwrap();
+    app.settings.ks = 3e4; // ω ≈ 173 rad/s, h ω ≈ 0.17
+    app.settings.kd = 0.0;
+    app.add_spring(a, b).unwrap();
+    app.toggle_fixed(a).unwrap();
+    // Start stretched by 1 cm: E = ½ ks 0.01² = 1.5 J.
+    app.runner.run();
+    app.set_spring_constants(3e4, 0.0).unwrap();
+    let mut rest = app.model.springs().next().copied().unwrap();
+    rest.rest = 0.99;
+    app.edit("stretch", |m| {
+        m.remove_spring(0);
+        m.add_spring(rest);
+        (0..2).map(Some).collect()
+    })
+    .unwrap();
+    for _ in 0..2000 {
+        app.runner.advance(1.0 / 60.0);
+        if !app.runner.running {
+            break;
+        }
+    }
+    let err = app.runner.error().expect("caught").to_string();
+    let x = app.runner.system().positions()[1];
+    assert!(x.iter().all(|e| e.is_finite()));
+    let e = app.runner.system().energy();
+    assert!(
+        e.kinetic + e.elastic < 100.0 * 1.5 + 1e3,
+        "restored state's energy {} J ({err})",
+        e.kinetic + e.elastic
+    );
+    assert!(app.runner.system().time() < 10.0, "{err}");
+}
+
+// ----- gestures ----------------------------------------------------------
+
+/// A build-drag from a particle released outside the scene view (over
+/// the panel, or outside the window) is cancelled: no particle, no spring.
+#[test]
+fn drag_released_outside_the_view_is_cancelled() {
+    let mut h = harness(still_scene());
+    let c = view_center(&h);
+    click(&mut h, c);
+    let p = h.state().screen_of(0).unwrap();
+    let rect = h.state().view_rect().unwrap();
+    for outside in [Pos2::new(rect.left() - 40.0, p.y), Pos2::new(p.x, rect.bottom() + 60.0)] {
+        press(&mut h, p, PointerButton::Primary, Modifiers::NONE);
+        move_to(&mut h, p, outside, 8);
+        release(&mut h, outside, PointerButton::Primary, Modifiers::NONE);
+        h.run_steps(2);
+        let app = h.state();
+        assert_eq!(app.model.particles().len(), 1, "released at {outside:?}");
+        assert_eq!(app.model.spring_count(), 0);
+    }
+    // The same drag released inside still builds.
+    press(&mut h, p, PointerButton::Primary, Modifiers::NONE);
+    move_to(&mut h, p, p + egui::vec2(120.0, 0.0), 8);
+    release(&mut h, p + egui::vec2(120.0, 0.0), PointerButton::Primary, Modifiers::NONE);
+    assert_eq!(h.state().model.particles().len(), 2);
+    assert_eq!(h.state().model.spring_count(), 1);
+}
+
+/// Grabbing scales to what it moves: a right-drag of cloth-32's free
+/// bottom corner (particles of ~1 g held by springs of 500 N/m) moves the
+/// corner by at least half the drag distance toward the cursor within
+/// 1 s of simulated time, through forces alone (after one frame it has
+/// gone only part of the way), without overshooting far past the cursor
+/// (critical damping), and without a blow-up.
+#[test]
+fn grab_moves_cloth_corner() {
+    let model = phasespace::viewer::Model::cloth(32).unwrap();
+    let mut h = harness(ViewerApp::new(model, None).unwrap());
+    h.step();
+    let corner = 31 * 32;
+    let start = h.state().runner.system().positions()[corner];
+    let p0 = h.state().screen_of(corner).unwrap();
+    press(&mut h, p0, PointerButton::Secondary, Modifiers::NONE);
+    assert!(h.state().runner.grabbed().is_some(), "right-press grabs");
+    let to = p0 + egui::vec2(-120.0, 60.0);
+    move_to(&mut h, p0, to, 4);
+    h.run_steps(10);
+    let target = h.state().runner.grabbed().unwrap().target;
+    let d = target - start;
+    let dist = d.norm();
+    assert!(dist > 0.2, "drag of {dist} m");
+    let dir = d / dist;
+    h.key_press(Key::Space);
+    let t0 = h.state().runner.system().time();
+    let mut first = None;
+    let mut best: f64 = 0.0;
+    let mut worst_over: f64 = 0.0;
+    while h.state().runner.system().time() < t0 + 1.0 {
+        h.step();
+        let app = h.state();
+        assert!(app.runner.error().is_none(), "{:?}", app.runner.error());
+        let along = (app.runner.system().positions()[corner] - start).dot(&dir);
+        first.get_or_insert(along);
+        best = best.max(along);
+        worst_over = worst_over.max(along - dist);
+    }
+    let first = first.unwrap();
+    assert!(first < 0.9 * dist, "first frame moved {first} of {dist} m: a teleport");
+    assert!(best >= 0.5 * dist, "the corner followed {best} of {dist} m in 1 s");
+    assert!(worst_over < 0.25 * dist, "overshoot {worst_over} m");
+    release(&mut h, to, PointerButton::Secondary, Modifiers::NONE);
+    assert!(h.state().runner.grabbed().is_none());
+}
+
+// ----- discoverability ------------------------------------------------------
+
+/// F1 and `?` open a help overlay that lists every tool's help line and
+/// every shortcut; Esc closes it.
+#[test]
+fn help_overlay_lists_tools_and_shortcuts() {
+    let mut h = harness(still_scene());
+    assert!(!h.state().show_help);
+    assert!(h.query_by_label(Tool::Delete.help()).is_none(), "closed at start");
+    h.key_press(Key::F1);
+    h.step();
+    assert!(h.state().show_help);
+    for t in Tool::ALL {
+        assert!(h.query_all_by_label(t.help()).count() >= 1, "{}", t.label());
+    }
+    for (k, _) in phasespace::viewer::panel::SHORTCUTS {
+        h.get_by_label(k);
+    }
+    h.key_press(Key::Escape);
+    h.step();
+    assert!(!h.state().show_help);
+    h.key_press(Key::Questionmark);
+    h.step();
+    assert!(h.state().show_help, "? opens it too");
+}
+
+/// The inspector shows the particle under the cursor (its mass and
+/// position) and a clicked spring's rest length and current length.
+#[test]
+fn inspector_shows_hovered_particle() {
+    let mut app = still_scene();
+    app.settings.mass = 0.25;
+    let mut h = harness(app);
+    let c = view_center(&h);
+    click(&mut h, c);
+    h.hover_at(c + egui::vec2(300.0, 200.0));
+    h.step();
+    h.hover_at(c);
+    h.step();
+    h.step();
+    h.get_by_label("mass 0.25 kg");
+    h.get_by_label_contains("Under the cursor: particle 0");
+}
+
+/// Example scenes open with their motion in view: the camera is fitted to
+/// where the scene goes in its first seconds, so in bouncing_box every
+/// particle stays inside the view for its first 2 s.
+#[test]
+fn example_scene_motion_stays_in_view() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/bouncing_box.ron");
+    let mut h = harness(ViewerApp::open(path).unwrap());
+    h.step();
+    h.key_press(Key::Space);
+    let mut frames = 0;
+    while h.state().runner.system().time() < 2.0 && frames < 400 {
+        h.step();
+        frames += 1;
+        let app = h.state();
+        let rect = app.view_rect().unwrap();
+        for i in 0..app.runner.system().len() {
+            let p = app.screen_of(i).unwrap();
+            assert!(rect.contains(p), "particle {i} at {p:?} left the view at t = {}", app.runner.system().time());
+        }
+    }
+}

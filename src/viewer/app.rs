@@ -11,7 +11,7 @@ use super::error::ViewerError;
 use super::history::{History, Snapshot};
 use super::model::{Control, Model, Plane, Spring};
 use super::runner::Runner;
-use super::tools::{Gesture, Tool};
+use super::tools::{Gesture, Hit, Tool};
 use crate::scene::IntegratorSettings;
 use crate::sim::Vec3;
 use std::path::PathBuf;
@@ -70,6 +70,17 @@ pub struct ViewerApp {
     pub path: String,
     /// The last message for the user (errors of edits and files, "saved").
     pub status: Option<String>,
+    /// The directory a scene without a file is saved to (the working
+    /// directory by default).
+    pub default_dir: PathBuf,
+    /// Whether the help overlay is shown (F1, `?`).
+    pub show_help: bool,
+    /// What the pointer is over in the scene view (for the inspector).
+    pub hovered: Option<Hit>,
+    /// The particle or spring last clicked (for the inspector).
+    pub selected: Option<Hit>,
+    /// The scene files of the scene picker (`examples/scenes/*.ron`).
+    pub example_scenes: Vec<PathBuf>,
     pub(crate) gesture: Option<Gesture>,
     pub(crate) fit_pending: bool,
     /// The view rectangle of the last frame (for tests and camera fitting).
@@ -105,11 +116,7 @@ impl ViewerApp {
         if let Some(p) = model.particles().first() {
             settings.mass = p.mass;
         }
-        let camera = if model.is_3d() {
-            Camera::orbit(Vec3::zeros(), 3.0)
-        } else {
-            Camera::default()
-        };
+        let camera = Self::camera_for(&model);
         Ok(Self {
             model,
             runner,
@@ -119,6 +126,11 @@ impl ViewerApp {
             settings,
             path: path.map(|p| p.display().to_string()).unwrap_or_default(),
             status: None,
+            default_dir: PathBuf::from("."),
+            show_help: false,
+            hovered: None,
+            selected: None,
+            example_scenes: example_scenes(),
             gesture: None,
             fit_pending: true,
             view_rect: None,
@@ -170,7 +182,7 @@ impl ViewerApp {
             }
             Err(e) => {
                 self.model = before.model;
-                self.runner.restore(before.system, before.mouse);
+                self.runner.restore(&self.model, before.system, before.mouse);
                 self.status = Some(format!("{label}: {e}"));
                 Err(e)
             }
@@ -330,19 +342,40 @@ impl ViewerApp {
         }
     }
 
+    /// Put a snapshot back: the model, the live system, the integrator
+    /// settings and the tool's spring constants (those of the model's
+    /// first spring); clears a blow-up's error.
     fn restore(&mut self, s: Snapshot) {
+        let other_kind = s.model.is_3d() != self.model.is_3d();
         self.model = s.model;
-        self.runner.restore(s.system, s.mouse);
+        self.runner.restore(&self.model, s.system, s.mouse);
+        if let Some(first) = self.model.springs().next() {
+            self.settings.ks = first.ks;
+            self.settings.kd = first.kd;
+        }
+        if other_kind {
+            self.camera = Self::camera_for(&self.model);
+            self.fit_pending = true;
+        }
         self.gesture = None;
         self.status = None;
     }
 
+    fn camera_for(model: &Model) -> Camera {
+        if model.is_3d() {
+            Camera::orbit(Vec3::zeros(), 3.0)
+        } else {
+            Camera::default()
+        }
+    }
+
     // ----- simulation ------------------------------------------------------
 
-    /// Back to the model's start state (paused).
+    /// Back to the model's start state (paused; clears a blow-up's error).
     pub fn reset(&mut self) {
-        if let Err(e) = self.runner.reset(&self.model) {
-            self.status = Some(format!("reset: {e}"));
+        match self.runner.reset(&self.model) {
+            Ok(()) => self.status = None,
+            Err(e) => self.status = Some(format!("reset: {e}")),
         }
         self.gesture = None;
     }
@@ -375,42 +408,81 @@ impl ViewerApp {
 
     // ----- files -------------------------------------------------------------
 
-    /// Save the model to the path of the file field.
+    /// Save the model to the path of the file field; with an empty field,
+    /// to [`default_path`](Self::default_path) in the working directory
+    /// (the field then shows it, so that the next save goes there too).
     pub fn save(&mut self) -> Result<(), ViewerError> {
+        if self.path.trim().is_empty() {
+            self.path = self.default_path().display().to_string();
+        }
         let path = PathBuf::from(self.path.trim());
         let result = self.model.save(&path);
         self.status = Some(match &result {
             Ok(()) => format!("saved {}", path.display()),
-            Err(e) => e.to_string(),
+            Err(e) => format!("save: {e}"),
         });
         result
     }
 
-    /// Load the file of the file field, replacing the scene (paused, no
-    /// undo history: the file on disk is the way back).
+    /// Where a scene without a file is saved: `<scene name>.ron` in
+    /// [`default_dir`](Self::default_dir), `<name>-2.ron`, `<name>-3.ron`,
+    /// … when taken.
+    pub fn default_path(&self) -> PathBuf {
+        let name: String = self
+            .model
+            .scene()
+            .name
+            .chars()
+            .map(|c| if c.is_alphanumeric() || c == '-' || c == '_' { c } else { '-' })
+            .collect();
+        let name = if name.is_empty() { "scene".to_string() } else { name };
+        let mut path = self.default_dir.join(format!("{name}.ron"));
+        let mut k = 2;
+        while path.exists() {
+            path = self.default_dir.join(format!("{name}-{k}.ron"));
+            k += 1;
+        }
+        path
+    }
+
+    /// Load the file of the file field, replacing the scene (undoable:
+    /// undo brings the previous scene back).
     pub fn load(&mut self) -> Result<(), ViewerError> {
         let path = PathBuf::from(self.path.trim());
-        let result = Model::load(&path).and_then(|m| self.replace(m));
+        let result = Model::load(&path).and_then(|m| self.replace(&format!("load {}", path.display()), m));
         self.status = Some(match &result {
-            Ok(()) => format!("loaded {}", path.display()),
+            Ok(()) => format!("loaded {} (Ctrl+Z: back to the previous scene)", path.display()),
             Err(e) => e.to_string(),
         });
         result
     }
 
-    /// Replace the scene by `model` (paused, history cleared, view refitted).
-    pub fn replace(&mut self, model: Model) -> Result<(), ViewerError> {
+    /// Open the scene file `path` (the scene picker): load it and take it
+    /// as the file field's path.
+    pub fn open_file(&mut self, path: &std::path::Path) -> Result<(), ViewerError> {
+        let previous = std::mem::replace(&mut self.path, path.display().to_string());
+        let result = self.load();
+        if result.is_err() {
+            self.path = previous;
+        }
+        result
+    }
+
+    /// Replace the scene by `model` (paused, view refitted) as an edit
+    /// labelled `label`: undo brings the previous scene back.
+    pub fn replace(&mut self, label: &str, model: Model) -> Result<(), ViewerError> {
         let runner = Runner::new(&model)?;
+        let before = self.present(label);
+        self.history.push(before);
+        self.runner = runner;
         if model.is_3d() != self.camera.is_orbit() {
-            self.camera = if model.is_3d() {
-                Camera::orbit(Vec3::zeros(), 3.0)
-            } else {
-                Camera::default()
-            };
+            self.camera = Self::camera_for(&model);
         }
         self.model = model;
-        self.runner = runner;
-        self.history.clear();
+        if let Some(first) = self.model.springs().next() {
+            self.settings.ks = first.ks;
+            self.settings.kd = first.kd;
+        }
         self.gesture = None;
         self.fit_pending = true;
         Ok(())
@@ -448,4 +520,26 @@ impl ViewerApp {
         let rect = self.view_rect?;
         Some(self.camera.unproject(rect, p, self.camera.focus()))
     }
+}
+
+/// The scene files of `examples/scenes` (in the working directory, else
+/// in this crate's source tree), sorted by name.
+fn example_scenes() -> Vec<PathBuf> {
+    let dirs = [
+        PathBuf::from("examples/scenes"),
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/scenes")),
+    ];
+    for dir in dirs {
+        if let Ok(entries) = std::fs::read_dir(&dir) {
+            let mut files: Vec<PathBuf> = entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|e| e == "ron"))
+                .collect();
+            if !files.is_empty() {
+                files.sort();
+                return files;
+            }
+        }
+    }
+    Vec::new()
 }

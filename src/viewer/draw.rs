@@ -90,7 +90,9 @@ const PLANE: Color32 = Color32::from_rgb(90, 150, 90);
 const CONSTRAINT: Color32 = Color32::from_rgb(150, 80, 200);
 const GRAB: Color32 = Color32::from_rgb(220, 40, 160);
 
-fn strain_color(strain: f64) -> Color32 {
+/// The colour of a spring at strain `strain` (grey at rest, red stretched,
+/// blue compressed, full colour at `|ε| = 10 %`).
+pub(crate) fn strain_color(strain: f64) -> Color32 {
     let s = (strain / 0.1).clamp(-1.0, 1.0) as f32;
     let base = [150.0, 150.0, 150.0];
     let to = if s >= 0.0 {
@@ -281,7 +283,7 @@ impl ViewerApp {
         painter.text(
             rect.left_bottom() + egui::vec2(6.0, -6.0),
             egui::Align2::LEFT_BOTTOM,
-            format!("grid {spacing} m"),
+            format!("grid {}", super::format::quantity(spacing, "m")),
             egui::FontId::proportional(11.0),
             Color32::from_gray(140),
         );
@@ -349,9 +351,24 @@ impl ViewerApp {
     }
 
     fn paint_grab(&self, painter: &Painter, rect: Rect) {
+        // The hovered or selected particle: a ring around it.
+        for (hit, color) in [(self.selected, FIXED), (self.hovered, GRAB)] {
+            if let Some(Hit::Particle(i)) = hit {
+                if let Some(p) = self.screen_of_in(rect, i) {
+                    painter.circle_stroke(p, 9.0, Stroke::new(1.5, color));
+                }
+            }
+        }
         let Some(m) = self.runner.grabbed() else {
             return;
         };
+        // The rest of the grabbed patch: small rings.
+        let x = self.runner.system().positions();
+        for s in self.runner.grabbed_all().iter().skip(1) {
+            if let Some((p, _)) = x.get(s.particle).and_then(|&x| self.camera.project(rect, x)) {
+                painter.circle_stroke(p, 3.5, Stroke::new(1.0, GRAB));
+            }
+        }
         let x = self.runner.system().positions()[m.particle];
         if let (Some((a, _)), Some((b, _))) = (
             self.camera.project(rect, x),

@@ -1,6 +1,7 @@
 //! The viewer's errors: the runtime's typed errors, plus the two things
 //! only the viewer can get wrong (an integrator name, a scene file).
 
+use super::format as number;
 use crate::sim::SimError;
 use std::fmt;
 use std::path::PathBuf;
@@ -28,6 +29,17 @@ pub enum ViewerError {
         /// What went wrong (with line and column for a parse error).
         message: String,
     },
+    /// The live simulation blew up: its state turned non-finite, or its
+    /// energy or extent jumped past the viewer's bound
+    /// ([`guard`](super::guard)); the runner went back to `restored_t`.
+    BlowUp {
+        /// When it was detected (s).
+        time: f64,
+        /// What happened, with the measured value and the bound.
+        cause: String,
+        /// The time of the state the runner restored (s).
+        restored_t: f64,
+    },
     /// The window could not be opened (no display, no OpenGL).
     Window {
         /// eframe's message.
@@ -46,6 +58,16 @@ impl fmt::Display for ViewerError {
             ),
             ViewerError::Scene { message } => f.write_str(message),
             ViewerError::File { path, message } => write!(f, "{}: {message}", path.display()),
+            ViewerError::BlowUp {
+                time,
+                cause,
+                restored_t,
+            } => write!(
+                f,
+                "blow-up at t = {}: {cause}; back to t = {}",
+                number::quantity(*time, "s"),
+                number::quantity(*restored_t, "s")
+            ),
             ViewerError::Window { message } => {
                 write!(f, "cannot open the viewer window: {message}")
             }

@@ -22,8 +22,8 @@ pub struct Snapshot {
     pub model: Model,
     /// The live system.
     pub system: ParticleSystem,
-    /// Its mouse spring.
-    pub mouse: Option<ForceHandle<MouseSpring>>,
+    /// Its mouse springs.
+    pub mouse: Vec<ForceHandle<MouseSpring>>,
 }
 
 /// The undo and redo stacks.
@@ -96,7 +96,7 @@ impl History {
         self.undo.is_empty()
     }
 
-    /// Forget everything (after loading another scene).
+    /// Forget everything.
     pub fn clear(&mut self) {
         self.undo.clear();
         self.redo.clear();

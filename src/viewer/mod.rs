@@ -17,6 +17,10 @@
 //!   [`draw`] paints the scene; [`panel`] lays out a frame.
 //! * [`camera`]: the flat x–y view (pan, zoom) and the orbit camera.
 //! * [`history`]: undo and redo.
+//! * [`guard`]: blow-up detection (energy and extent jumps) with a state
+//!   from before the jump; [`format`]: numbers as the viewer shows them.
+//! * [`grab`]: the mouse spring's constants, from the grabbed particle's
+//!   mass and neighbourhood.
 //!
 //! ```no_run
 //! # #[cfg(feature = "viewer")] {
@@ -29,7 +33,10 @@ pub mod app;
 pub mod camera;
 pub mod draw;
 pub mod error;
+pub mod format;
+pub mod grab;
 mod gl_flat;
+pub mod guard;
 pub mod history;
 pub mod model;
 pub mod panel;

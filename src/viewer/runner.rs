@@ -18,21 +18,27 @@
 //!
 //! # Grabbing (reference §5)
 //!
-//! The system always holds one [`MouseSpring`], inactive until a grab. A
-//! grab attaches it to the particle with stiffness `ks` and damping `kd`
-//! and moves its target with the cursor, target velocity included, so the
-//! spring damps the relative motion `v − ṗ`. The particle is never moved
-//! directly (the notes warn that doing so is unstable). `ks` is capped at
-//! `(ω_max)² m` with `ω_max dt = 0.5`, so that the grab cannot make an
-//! explicit integrator unstable on the grabbed particle.
+//! The system always holds [`MAX_GRABBED`] [`MouseSpring`]s, inactive
+//! until a grab. A grab attaches them to the grabbed particle and its
+//! neighbourhood with the constants of [`grab`](super::grab) (critically
+//! damped, scaled to the particle's mass and springs, capped for an
+//! explicit integrator's stability) and moves their targets with the
+//! cursor, target velocity included, so the springs damp the relative
+//! motion `v − ṗ`. No particle is ever moved directly (the notes warn that
+//! doing so is unstable): the grab is a force.
 //!
 //! # Blow-ups
 //!
 //! A step that fails (the runtime's [`SimError`]: a non-finite state or
-//! force) leaves the system in its last finite state; the runner pauses and
-//! keeps the error for the UI to show.
+//! force), or a jump of the energy or the extent past the
+//! [`guard`](super::guard)'s bound, pauses the runner, which goes back to
+//! the guard's oldest checkpoint (from before the jump) and keeps the
+//! error for the UI to show.
 
 use super::error::ViewerError;
+use super::format::quantity;
+use super::grab::{self, MAX_GRABBED};
+use super::guard::{BlowUpGuard, Jump};
 use super::model::Model;
 use crate::integrate::Integrator;
 use crate::scene::IntegratorSettings;
@@ -81,14 +87,19 @@ pub struct Runner {
     sys: ParticleSystem,
     stepper: Stepper,
     settings: IntegratorSettings,
-    mouse: Option<ForceHandle<MouseSpring>>,
+    mouse: Vec<ForceHandle<MouseSpring>>,
+    /// Each grabbed particle's offset from the cursor's target.
+    offsets: Vec<Vec3>,
+    guard: BlowUpGuard,
     accumulator: f64,
     /// The most steps one frame may take.
     pub max_substeps: usize,
     /// Whether the simulation advances with the frames.
     pub running: bool,
-    error: Option<SimError>,
+    error: Option<ViewerError>,
     history: VecDeque<EnergySample>,
+    /// Total energy at the start of the present run (J), for the drift.
+    energy_origin: Option<f64>,
     stats: FrameStats,
 }
 
@@ -103,11 +114,14 @@ impl Runner {
             sys,
             settings,
             mouse,
+            offsets: Vec::new(),
+            guard: BlowUpGuard::new(model.gravity().norm()),
             accumulator: 0.0,
             max_substeps: default_substeps(settings_dt),
             running: false,
             error: None,
             history: VecDeque::new(),
+            energy_origin: None,
             stats: FrameStats::default(),
         };
         runner.sample();
@@ -135,8 +149,20 @@ impl Runner {
     }
 
     /// The error that paused the simulation, if any.
-    pub fn error(&self) -> Option<&SimError> {
+    pub fn error(&self) -> Option<&ViewerError> {
         self.error.as_ref()
+    }
+
+    /// Forget a shown error (the state is already a good one).
+    pub fn clear_error(&mut self) {
+        self.error = None;
+    }
+
+    /// The drift of the total energy since the start of the run, `E − E₀`
+    /// (J), `None` before the first step of a run.
+    pub fn energy_drift(&self) -> Option<f64> {
+        let e0 = self.energy_origin?;
+        Some(self.history.back()?.total() - e0)
     }
 
     /// The energy history, oldest first.
@@ -149,13 +175,23 @@ impl Runner {
         self.stats
     }
 
-    /// The mouse spring, when it is pulling on a particle.
+    /// The mouse spring on the grabbed particle (the one pressed), when a
+    /// grab is pulling.
     pub fn grabbed(&self) -> Option<&MouseSpring> {
-        self.mouse_spring().filter(|m| m.active)
+        self.mouse
+            .first()
+            .and_then(|&h| self.sys.force(h))
+            .filter(|m| m.active)
     }
 
-    fn mouse_spring(&self) -> Option<&MouseSpring> {
-        self.mouse.and_then(|h| self.sys.force(h))
+    /// Every active mouse spring of the grab (the pressed particle first,
+    /// then its neighbourhood).
+    pub fn grabbed_all(&self) -> Vec<MouseSpring> {
+        self.mouse
+            .iter()
+            .filter_map(|&h| self.sys.force(h).copied())
+            .filter(|m| m.active)
+            .collect()
     }
 
     /// Rebuild the system from `model` after an edit, keeping the clock and
@@ -174,10 +210,18 @@ impl Runner {
             }
         }
         sys.set_time(self.sys.time())?;
-        if let (Some(grab), Some(handle)) = (self.grabbed().copied(), mouse) {
-            if let Some(moved) = origin.iter().position(|o| *o == Some(grab.particle)) {
+        let grabs = self.grabbed_all();
+        let mut slots = mouse.iter();
+        for g in grabs {
+            let Some(moved) = origin.iter().position(|o| *o == Some(g.particle)) else {
+                continue;
+            };
+            if sys.is_controlled(moved) {
+                continue;
+            }
+            if let Some(&handle) = slots.next() {
                 sys.update_force(handle, |m| {
-                    *m = grab;
+                    *m = g;
                     m.particle = moved;
                 })?;
             }
@@ -185,6 +229,8 @@ impl Runner {
         self.sys = sys;
         self.mouse = mouse;
         self.stepper = stepper;
+        self.guard.gravity = model.gravity().norm();
+        self.guard.clear();
         Ok(())
     }
 
@@ -199,22 +245,91 @@ impl Runner {
         self.running = false;
         self.error = None;
         self.history.clear();
+        self.energy_origin = None;
+        self.guard.gravity = model.gravity().norm();
+        self.guard.clear();
         self.sample();
         Ok(())
     }
 
-    /// Replace the whole system (undo restores a snapshot this way).
-    pub fn restore(&mut self, sys: ParticleSystem, mouse: Option<ForceHandle<MouseSpring>>) {
-        if let Ok(stepper) = Stepper::new(&self.settings, &sys) {
+    /// Replace the whole system (undo restores a snapshot this way) with
+    /// the integrator settings of `model`: clears a shown error, and the
+    /// energy history after the restored time, so that the plot never
+    /// runs back in time.
+    pub fn restore(
+        &mut self,
+        model: &Model,
+        sys: ParticleSystem,
+        mouse: Vec<ForceHandle<MouseSpring>>,
+    ) {
+        let settings = model.integrator().clone();
+        if let Ok(stepper) = Stepper::new(&settings, &sys) {
             self.stepper = stepper;
+            if settings.dt != self.settings.dt {
+                self.max_substeps = default_substeps(settings.dt);
+            }
+            self.settings = settings;
         }
         self.sys = sys;
         self.mouse = mouse;
+        self.error = None;
+        self.accumulator = 0.0;
+        self.guard.gravity = model.gravity().norm();
+        self.guard.clear();
+        let t = self.sys.time();
+        while self.history.back().is_some_and(|s| s.t >= t) {
+            self.history.pop_back();
+        }
+        if self.history.is_empty() {
+            self.energy_origin = None;
+        }
+        self.sample();
     }
 
-    /// The system and the mouse spring handle, for a snapshot.
-    pub fn snapshot(&self) -> (ParticleSystem, Option<ForceHandle<MouseSpring>>) {
-        (self.sys.clone(), self.mouse)
+    /// Where the scene goes in the next `seconds` (s) of simulated time:
+    /// the current positions and the two corners of the bounding box of
+    /// the positions along a trial run on a copy (grabs off), stopped
+    /// early after `budget` of wall-clock time, at an error, or when the
+    /// extent grows past [`EXTENT_FACTOR`](super::guard::EXTENT_FACTOR)
+    /// times its start (a blow-up is not worth framing). The camera fit
+    /// frames these, so that a scene's motion stays in view.
+    pub fn lookahead(&self, seconds: f64, budget: std::time::Duration) -> Vec<Vec3> {
+        let mut points = self.sys.positions().to_vec();
+        let mut sys = self.sys.clone();
+        for &h in &self.mouse {
+            let _ = sys.update_force(h, |s| s.active = false);
+        }
+        let Ok(mut stepper) = Stepper::new(&self.settings, &sys) else {
+            return points;
+        };
+        let start = std::time::Instant::now();
+        let limit = super::guard::EXTENT_FACTOR * super::guard::extent(&points).max(1.0);
+        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+        let steps = (seconds / self.settings.dt).ceil() as usize;
+        for k in 0..steps {
+            if stepper.step(&mut sys, self.settings.dt).is_err() {
+                break;
+            }
+            if k % 8 == 0 {
+                if super::guard::extent(sys.positions()) > limit || start.elapsed() > budget {
+                    break;
+                }
+                for p in sys.positions() {
+                    lo = lo.inf(p);
+                    hi = hi.sup(p);
+                }
+            }
+        }
+        if lo.iter().chain(hi.iter()).all(|e| e.is_finite()) {
+            points.push(lo);
+            points.push(hi);
+        }
+        points
+    }
+
+    /// The system and the mouse spring handles, for a snapshot.
+    pub fn snapshot(&self) -> (ParticleSystem, Vec<ForceHandle<MouseSpring>>) {
+        (self.sys.clone(), self.mouse.clone())
     }
 
     /// Use the integrator settings `settings` (name, step, tolerances,
@@ -230,6 +345,7 @@ impl Runner {
             });
         }
         self.stepper = Stepper::new(settings, &self.sys)?;
+        self.guard.clear();
         if settings.dt != self.settings.dt {
             self.max_substeps = default_substeps(settings.dt);
         }
@@ -241,6 +357,9 @@ impl Runner {
     pub fn run(&mut self) {
         self.error = None;
         self.running = true;
+        if self.energy_origin.is_none() {
+            self.energy_origin = Some(self.sys.energy().total());
+        }
     }
 
     /// Stop advancing with the frames.
@@ -280,10 +399,32 @@ impl Runner {
     fn take_steps(&mut self, n: usize) -> usize {
         let start = std::time::Instant::now();
         let mut taken = 0;
+        if n > 0 && self.guard.oldest().is_none() {
+            self.guard.record(&self.sys);
+        }
+        let dt = self.settings.dt;
         for _ in 0..n {
-            if let Err(e) = self.stepper.step(&mut self.sys, self.settings.dt) {
-                self.error = Some(e);
-                self.running = false;
+            let failure = match self.stepper.step(&mut self.sys, dt) {
+                Err(e) => Some(e.to_string()),
+                Ok(()) => {
+                    let mouse = grab::stored_energy(self.grabbed_all().iter(), self.sys.positions());
+                    match self.guard.after_step(&self.sys, dt, mouse) {
+                        Ok(()) => None,
+                        Err(Jump::Energy { energy, bound }) => Some(format!(
+                            "kinetic + elastic energy {} passed {}",
+                            quantity(energy, "J"),
+                            quantity(bound, "J")
+                        )),
+                        Err(Jump::Extent { extent, bound }) => Some(format!(
+                            "the scene's extent {} passed {}",
+                            quantity(extent, "m"),
+                            quantity(bound, "m")
+                        )),
+                    }
+                }
+            };
+            if let Some(cause) = failure {
+                self.halt(cause);
                 break;
             }
             taken += 1;
@@ -291,6 +432,32 @@ impl Runner {
         self.stats.substeps = taken;
         self.stats.step_seconds = start.elapsed().as_secs_f64();
         taken
+    }
+
+    /// Pause on a blow-up: back to the guard's oldest checkpoint, the
+    /// energy history cut there, the error kept.
+    fn halt(&mut self, cause: String) {
+        let time = self.sys.time();
+        self.running = false;
+        self.accumulator = 0.0;
+        let mut restored_t = time;
+        if let Some(c) = self.guard.oldest().cloned() {
+            if self.sys.set_state(&c.state).is_ok() && self.sys.set_time(c.t).is_ok() {
+                restored_t = c.t;
+                if let Ok(stepper) = Stepper::new(&self.settings, &self.sys) {
+                    self.stepper = stepper;
+                }
+            }
+        }
+        self.guard.clear();
+        while self.history.back().is_some_and(|s| s.t > restored_t) {
+            self.history.pop_back();
+        }
+        self.error = Some(ViewerError::BlowUp {
+            time,
+            cause,
+            restored_t,
+        });
     }
 
     fn sample(&mut self) {
@@ -307,38 +474,53 @@ impl Runner {
 
     // ----- grabbing --------------------------------------------------------
 
-    /// Grab particle `i` with a mouse spring to `target`. `stiffness` is the
-    /// requested angular frequency `ω` (rad/s) of the grabbed particle on
-    /// the spring alone: `ks = m ω²`, `kd = 2 m ω` (critical damping), with
-    /// `ω` capped at `0.5/dt` for stability.
-    pub fn grab(&mut self, i: usize, target: Vec3, stiffness: f64) -> Result<(), SimError> {
-        let Some(handle) = self.mouse else {
-            return Ok(());
-        };
-        if i >= self.sys.len() || self.sys.is_controlled(i) {
+    /// Grab particle `i` with a mouse spring to `target`, and the free
+    /// particles of its neighbourhood ([`grab::neighbourhood`]) with
+    /// springs to `target` plus their offsets from `i`; `omega` is the
+    /// grab setting `ω` (rad/s) of [`grab::constants`].
+    pub fn grab(&mut self, model: &Model, i: usize, target: Vec3, omega: f64) -> Result<(), SimError> {
+        if i >= self.sys.len() || self.sys.is_controlled(i) || self.mouse.is_empty() {
             return Ok(());
         }
-        let omega = stiffness.min(0.5 / self.settings.dt);
-        let m = self.sys.masses()[i];
-        self.sys.update_force(handle, |s| {
-            *s = MouseSpring::new(i, target, m * omega * omega, 2.0 * m * omega);
-        })
+        self.release();
+        let x = self.sys.positions().to_vec();
+        let free: Vec<bool> = (0..x.len()).map(|j| !self.sys.is_controlled(j)).collect();
+        let explicit = grab::is_explicit(&self.settings.name);
+        self.offsets.clear();
+        let handles = self.mouse.clone();
+        for (&handle, (j, k)) in handles.iter().zip(grab::neighbourhood(model, &x, &free, i)) {
+            let m = self.sys.masses()[j];
+            let (ks, kd) = grab::constants(m, k, omega, self.settings.dt, explicit);
+            let offset = x[j] - x[i];
+            self.offsets.push(offset);
+            self.sys.update_force(handle, |s| {
+                *s = MouseSpring::new(j, target + offset, ks, kd);
+            })?;
+        }
+        Ok(())
     }
 
     /// Move the grab's target to `target`, moving at `velocity`.
     pub fn drag_to(&mut self, target: Vec3, velocity: Vec3) -> Result<(), SimError> {
-        match self.mouse {
-            Some(handle) if self.grabbed().is_some() => self.sys.update_force(handle, |s| {
-                s.target = target;
-                s.target_velocity = velocity;
-            }),
-            _ => Ok(()),
+        if self.grabbed().is_none() {
+            return Ok(());
         }
+        let handles = self.mouse.clone();
+        for (k, &handle) in handles.iter().enumerate() {
+            let offset = self.offsets.get(k).copied().unwrap_or_else(Vec3::zeros);
+            if self.sys.force(handle).is_some_and(|s| s.active) {
+                self.sys.update_force(handle, |s| {
+                    s.target = target + offset;
+                    s.target_velocity = velocity;
+                })?;
+            }
+        }
+        Ok(())
     }
 
     /// Let go.
     pub fn release(&mut self) {
-        if let Some(handle) = self.mouse {
+        for &handle in &self.mouse {
             // Switching a spring off is always valid.
             let _ = self.sys.update_force(handle, |s| s.active = false);
         }
@@ -355,16 +537,18 @@ pub fn default_substeps(dt: f64) -> usize {
 /// Simulated time one frame may cover at most by default (s): 1/20 s.
 pub const REAL_TIME_FLOOR: f64 = 0.05;
 
-/// The system of `model` plus an inactive mouse spring (none for a scene
-/// without particles: a spring needs a particle index in range).
-fn build(model: &Model) -> Result<(ParticleSystem, Option<ForceHandle<MouseSpring>>), ViewerError> {
+/// The system of `model` plus [`MAX_GRABBED`] inactive mouse springs
+/// (none for a scene without particles: a spring needs a particle index
+/// in range).
+fn build(model: &Model) -> Result<(ParticleSystem, Vec<ForceHandle<MouseSpring>>), ViewerError> {
     let mut sys = model.build()?;
-    let mouse = if sys.is_empty() {
-        None
-    } else {
-        let mut spring = MouseSpring::new(0, Vec3::zeros(), 0.0, 0.0);
-        spring.active = false;
-        Some(sys.add_force(spring)?)
-    };
+    let mut mouse = Vec::new();
+    if !sys.is_empty() {
+        for _ in 0..MAX_GRABBED {
+            let mut spring = MouseSpring::new(0, Vec3::zeros(), 0.0, 0.0);
+            spring.active = false;
+            mouse.push(sys.add_force(spring)?);
+        }
+    }
     Ok((sys, mouse))
 }

@@ -14,6 +14,8 @@
 //! the cursor until release); right-drag in empty space pans (orbits in
 //! 3D); middle-drag pans; the wheel zooms about the cursor.
 //!
+//! A drag released outside the scene view is cancelled.
+//!
 //! Presses are read from the raw pointer state, and a drag starts from the
 //! pointer's *press origin*, not from where egui decides a drag began
 //! (which is already past the drag threshold).
@@ -108,6 +110,8 @@ pub struct Gesture {
     pub grabbing: bool,
     /// Where the pointer is now (px).
     pub current: Pos2,
+    /// Whether the pointer is outside the scene view (or the window) now.
+    pub outside: bool,
 }
 
 const PICK_RADIUS: f32 = 9.0;
@@ -185,6 +189,12 @@ impl ViewerApp {
                 _ => None,
             })
         });
+        self.hovered = match pos {
+            Some(p) if response.hovered() && rect.contains(p) => {
+                Some(self.hit_test(rect, p, true)).filter(|h| *h != Hit::Empty)
+            }
+            _ => None,
+        };
         if let (Some((button, at, with)), None) = (press, self.gesture) {
             let origin = origin.unwrap_or(at);
             let on_view = ui.ctx().layer_id_at(origin) == Some(response.layer_id);
@@ -198,6 +208,7 @@ impl ViewerApp {
         if let Some(p) = pos {
             g.current = p;
         }
+        g.outside = pos.is_none_or(|p| !rect.contains(p));
         if !g.dragging && g.current.distance(g.origin) > DRAG_THRESHOLD {
             g.dragging = true;
         }
@@ -242,10 +253,11 @@ impl ViewerApp {
             dragging: false,
             grabbing,
             current: origin,
+            outside: false,
         });
         if let (true, Hit::Particle(i)) = (grabbing, hit) {
             let target = self.cursor_world(rect, origin, i);
-            if let Err(e) = self.runner.grab(i, target, self.settings.grab_omega) {
+            if let Err(e) = self.runner.grab(&self.model, i, target, self.settings.grab_omega) {
                 self.status = Some(format!("grab: {e}"));
             }
         }
@@ -293,6 +305,8 @@ impl ViewerApp {
             return Ok(());
         }
         let toggle = g.modifiers.command || g.modifiers.shift;
+        let under = self.hit_test(rect, g.origin, true);
+        self.selected = Some(under).filter(|h| *h != Hit::Empty);
         match (self.tool, g.hit) {
             (Tool::Plane, _) => Ok(()),
             (_, Hit::Particle(i)) if toggle => self.toggle_fixed(i),
@@ -323,7 +337,9 @@ impl ViewerApp {
     }
 
     fn finish_drag(&mut self, rect: Rect, g: Gesture) -> Result<(), super::ViewerError> {
-        if g.button != PointerButton::Primary {
+        // A drag released outside the scene view (over the panel, outside
+        // the window) is cancelled: nothing is built where nobody can see.
+        if g.button != PointerButton::Primary || g.outside {
             return Ok(());
         }
         match (self.tool, g.hit) {

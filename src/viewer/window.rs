@@ -59,6 +59,13 @@ fn app_ui(app: &mut ViewerApp, ui: &mut egui::Ui) {
 /// `None`) and run until it is closed.
 pub fn run_window(scene: Option<PathBuf>) -> Result<(), ViewerError> {
     let mut app = match scene {
+        // A file that does not exist yet: a new scene, saved there.
+        Some(path) if !path.exists() => {
+            let mut app = ViewerApp::empty();
+            app.path = path.display().to_string();
+            app.status = Some(format!("new scene: Ctrl+S saves it to {}", path.display()));
+            app
+        }
         Some(path) => ViewerApp::open(path)?,
         None => ViewerApp::empty(),
     };

@@ -26,6 +26,14 @@
 # any other state fails. Every wait has a timeout (E2E_TIMEOUT seconds,
 # default 60) and fails with the viewer's log.
 #
+# Part 3 opens `phasespace view` with no file in an empty directory, clicks
+# two particles and presses Ctrl+S: the scene must be saved there under its
+# default name (viewer.ron). Part 4 opens the cloth-32 benchmark (both top
+# corners pinned, no planes), right-drags its free bottom-left corner 150 px
+# left and 80 px down, runs it and waits until the corner's particles have
+# followed by at least half of the drag (the particle colour's bounding box
+# reaches past half of it to the left and below).
+#
 # Skips (exit 0, with a message) when Xvfb, xdotool or ImageMagick is not
 # installed, except in CI (CI=true), where it must run.
 set -euo pipefail
@@ -332,5 +340,68 @@ read -r grey _ _ < <(find_colour "$work/wait.png" 969696)
 cp "$work/wait.png" "$work/cloth.png"
 say "cloth-32 on screen: $blue particle pixels, $grey spring pixels"
 grep -q "GL lines unavailable" "$work/viewer.log" && fail "the window drew cloth-32 without its GL lines"
+stop_viewer
+
+# ---- part 3: save from an empty scene ----------------------------------------
+mkdir -p "$work/empty"
+(cd "$work/empty" && exec "$bin" view) >"$work/viewer.log" 2>&1 &
+viewer_pid=$!
+window="$(timeout "$timeout_s" xdotool search --sync --onlyvisible --name 'phasespace viewer' | head -1 || true)"
+[ -n "$window" ] || fail "no window appeared within ${timeout_s} s"
+timeout "$timeout_s" xdotool windowmove --sync "$window" 0 0 || true
+timeout "$timeout_s" xdotool windowfocus --sync "$window" || fail "could not focus the window"
+# The first frame: the grid's lines (#E4E4E4) are on screen.
+wait_for_colour E4E4E4 500 >/dev/null
+scene="$work/empty/viewer.ron"
+click_at 700 300
+click_at 850 300
+start="$(now)"
+sent=""
+until [ -f "$scene" ] && grep -c "Particle(" "$scene" | grep -qx 2; do
+    if [ -z "$sent" ] || [ "$(elapsed "$sent" 10)" = True ]; then
+        xdotool key --clearmodifiers ctrl+s
+        sent="$(now)"
+    fi
+    sleep 0.2
+    [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "Ctrl+S on a new scene saved no viewer.ron with 2 particles: $(ls "$work/empty"; cat "$scene" 2>/dev/null)"
+done
+"$bin" run "$scene" --duration 0.1 --out "$work/out3" >/dev/null || fail "the saved viewer.ron does not run"
+say "save from empty: viewer.ron with 2 particles"
+stop_viewer
+
+# ---- part 4: grabbing moves the cloth --------------------------------------
+python3 tests/e2e/cloth32.py "$work/cloth.ron" --two-pins
+open_viewer "$work/cloth.ron"
+read -r _ _ _ < <(wait_for_colour 4682DC 10000)
+# The bounding box of the particle colour right of the panel: its bottom
+# left corner is the cloth's free bottom-left corner.
+box() {
+    convert "$1" -crop 880x800+400+0 +repage -fill black +opaque "#4682DC" \
+        -fill white -opaque "#4682DC" -format "%@" info:
+}
+IFS='x+' read -r w h x y <<<"$(box "$work/wait.png")"
+cx=$((400 + x + 2)); cy=$((y + h - 3))
+say "cloth corner at ($cx, $cy), box ${w}x${h}"
+move_to "$cx" "$cy"
+sleep 0.05
+xdotool mousedown 3
+for s in 1 2 3 4 5 6 7 8; do
+    sleep 0.03
+    move_to $((cx - 150 * s / 8)) $((cy + 80 * s / 8))
+done
+sleep 0.2
+xdotool key --clearmodifiers space
+start="$(now)"
+while true; do
+    sleep 0.3
+    shot "$work/grab.png"
+    IFS='x+' read -r w2 h2 x2 y2 <<<"$(box "$work/grab.png")"
+    left=$((400 + x2)); bottom=$((y2 + h2))
+    [ "$left" -le $((cx - 75)) ] && [ "$bottom" -ge $((cy + 40)) ] && break
+    [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "the grabbed cloth corner did not follow: particles reach x = $left (need <= $((cx - 75))), y = $bottom (need >= $((cy + 40)))"
+done
+xdotool mouseup 3
+xdotool key --clearmodifiers space
+say "grab: the cloth reaches x = $left, y = $bottom (corner was at $cx, $cy; cursor at $((cx - 150)), $((cy + 80)))"
 stop_viewer
 echo "viewer-e2e: 1 passed, 0 failed"
