@@ -725,7 +725,11 @@ fn save_from_empty_scene_uses_a_default_name() {
     assert!(file.exists(), "status: {:?}", h.state().status);
     let loaded = phasespace::scene::load(&file).expect("the saved file loads");
     assert_eq!(&loaded.scene.elements, &h.state().model.scene().elements);
-    assert_eq!(h.state().path, file.display().to_string(), "the field shows the file");
+    assert_eq!(
+        h.state().path,
+        file.display().to_string(),
+        "the field shows the file"
+    );
     assert!(h.state().status.as_deref().unwrap().starts_with("saved"));
 
     let mut app = ViewerApp::empty();
@@ -739,7 +743,10 @@ fn save_from_empty_scene_uses_a_default_name() {
     let cloth = dir.join("cloth-32.ron");
     assert!(cloth.exists(), "status: {:?}", h.state().status);
     let loaded = phasespace::scene::load(&cloth).unwrap();
-    assert_eq!(loaded.scene.elements.len(), h.state().model.scene().elements.len());
+    assert_eq!(
+        loaded.scene.elements.len(),
+        h.state().model.scene().elements.len()
+    );
 
     let mut app = ViewerApp::empty();
     app.default_dir = dir.clone();
@@ -748,10 +755,19 @@ fn save_from_empty_scene_uses_a_default_name() {
     click(&mut h, c);
     h.key_press_modifiers(Modifiers::COMMAND, Key::S);
     h.step();
-    assert!(dir.join("viewer-2.ron").exists(), "status: {:?}", h.state().status);
+    assert!(
+        dir.join("viewer-2.ron").exists(),
+        "status: {:?}",
+        h.state().status
+    );
     let first = phasespace::scene::load(&file).unwrap();
     assert_eq!(
-        first.scene.elements.iter().filter(|e| matches!(e, phasespace::scene::Element::Particle { .. })).count(),
+        first
+            .scene
+            .elements
+            .iter()
+            .filter(|e| matches!(e, phasespace::scene::Element::Particle { .. }))
+            .count(),
         2,
         "the first file was not overwritten"
     );
@@ -770,10 +786,14 @@ fn ctrl_s_saves_while_a_text_field_has_focus() {
     click(&mut h, c);
     h.get_by_label("Scene file").click();
     h.step();
-    h.get_by_label("Scene file").type_text(&file.display().to_string());
+    h.get_by_label("Scene file")
+        .type_text(&file.display().to_string());
     h.step();
     assert!(h.ctx.egui_wants_keyboard_input(), "the field has focus");
-    assert!(!h.state().runner.running, "the space typed is text, not Run");
+    assert!(
+        !h.state().runner.running,
+        "the space typed is text, not Run"
+    );
     assert_eq!(h.state().path, file.display().to_string());
     h.key_press_modifiers(Modifiers::COMMAND, Key::S);
     h.step();
@@ -841,7 +861,10 @@ fn typing_a_value_is_one_edit() {
     let c = view_center(&h);
     click(&mut h, c + egui::vec2(-100.0, 0.0));
     click(&mut h, c + egui::vec2(100.0, 0.0));
-    let (a, b) = (h.state().screen_of(0).unwrap(), h.state().screen_of(1).unwrap());
+    let (a, b) = (
+        h.state().screen_of(0).unwrap(),
+        h.state().screen_of(1).unwrap(),
+    );
     drag(&mut h, a, b);
     let before = h.state().model.springs().next().unwrap().ks;
     let edits = h.state().history.len();
@@ -868,7 +891,11 @@ fn typing_a_value_is_one_edit() {
     h.step();
     h.step();
     let app = h.state();
-    assert_eq!(app.model.springs().next().unwrap().ks, before, "one undo goes back");
+    assert_eq!(
+        app.model.springs().next().unwrap().ks,
+        before,
+        "one undo goes back"
+    );
     assert_eq!(app.settings.ks, before, "the slider shows the value again");
     h.get_by_value(&format!("{before}"));
 }
@@ -925,7 +952,10 @@ fn blow_up_is_caught_early_and_undo_clears_it() {
     let c = view_center(&h);
     click(&mut h, c + egui::vec2(-100.0, 0.0));
     click(&mut h, c + egui::vec2(100.0, 0.0));
-    let (a, b) = (h.state().screen_of(0).unwrap(), h.state().screen_of(1).unwrap());
+    let (a, b) = (
+        h.state().screen_of(0).unwrap(),
+        h.state().screen_of(1).unwrap(),
+    );
     drag(&mut h, a, b);
     ctrl_click(&mut h, a);
     h.state_mut().set_dt(0.05).unwrap();
@@ -940,7 +970,11 @@ fn blow_up_is_caught_early_and_undo_clears_it() {
         }
     }
     let app = h.state();
-    assert!(!app.runner.running, "still running at t = {}", app.runner.system().time());
+    assert!(
+        !app.runner.running,
+        "still running at t = {}",
+        app.runner.system().time()
+    );
     let err = app.runner.error().expect("a blow-up error").clone();
     let phasespace::viewer::ViewerError::BlowUp { time, .. } = err else {
         panic!("not a blow-up: {err}");
@@ -948,10 +982,16 @@ fn blow_up_is_caught_early_and_undo_clears_it() {
     assert!(time <= 0.5, "caught at t = {time}");
     let x = app.runner.system().positions();
     for (p, q) in x.iter().zip(&start) {
-        assert!((p - q).norm() < 1.0, "kept state {p} far from the start {q}");
+        assert!(
+            (p - q).norm() < 1.0,
+            "kept state {p} far from the start {q}"
+        );
     }
     let msg = err.to_string();
-    assert!(!msg.contains("00000") && !msg.contains("99999"), "float noise in {msg}");
+    assert!(
+        !msg.contains("00000") && !msg.contains("99999"),
+        "float noise in {msg}"
+    );
     h.step();
     h.get_by_label(&format!("Paused: {msg}"));
     h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
@@ -962,8 +1002,10 @@ fn blow_up_is_caught_early_and_undo_clears_it() {
 }
 
 /// The guard also catches a slow blow-up (explicit Euler on an undamped
-/// spring grows by `√(1 + h²ω²)` a step, here 1.5 % a step) before the
-/// state overflows, and hands back a state from before the growth.
+/// spring gains a factor `1 + h²ω²` of energy a step, here 3 %: too slow
+/// for the sliding window) against the energy at the start of the run,
+/// long before the state overflows, and hands back a state below the
+/// bound that tripped.
 #[test]
 fn slow_blow_up_is_caught_before_overflow() {
     let mut app = still_scene();
@@ -975,33 +1017,33 @@ fn slow_blow_up_is_caught_before_overflow() {
     app.settings.kd = 0.0;
     app.add_spring(a, b).unwrap();
     app.toggle_fixed(a).unwrap();
-    // Start stretched by 1 cm: E = ½ ks 0.01² = 1.5 J.
-    app.runner.run();
-    app.set_spring_constants(3e4, 0.0).unwrap();
-    let mut rest = app.model.springs().next().copied().unwrap();
-    rest.rest = 0.99;
+    // Start stretched by 1 cm: A = ½ ks 0.01² = 1.5 J.
+    let mut stretched = app.model.springs().next().copied().unwrap();
+    stretched.rest = 0.99;
     app.edit("stretch", |m| {
         m.remove_spring(0);
-        m.add_spring(rest);
+        m.add_spring(stretched);
         (0..2).map(Some).collect()
     })
     .unwrap();
-    for _ in 0..2000 {
+    app.runner.run();
+    let mut frames = 0;
+    while app.runner.running && frames < 2000 {
         app.runner.advance(1.0 / 60.0);
-        if !app.runner.running {
-            break;
-        }
+        frames += 1;
     }
-    let err = app.runner.error().expect("caught").to_string();
-    let x = app.runner.system().positions()[1];
-    assert!(x.iter().all(|e| e.is_finite()));
+    let err = app.runner.error().expect("caught").clone();
+    let phasespace::viewer::ViewerError::BlowUp { time, .. } = err else {
+        panic!("not a blow-up: {err}");
+    };
+    // 1.5 J · 1.03ⁿ reaches 10³ (1.5 + 21.6) J after ~ 320 steps.
+    assert!(time < 0.6, "caught at t = {time} ({err})");
     let e = app.runner.system().energy();
+    let kept = e.kinetic + e.elastic;
     assert!(
-        e.kinetic + e.elastic < 100.0 * 1.5 + 1e3,
-        "restored state's energy {} J ({err})",
-        e.kinetic + e.elastic
+        kept.is_finite() && kept < 1e3 * (1.5 + 21.6),
+        "kept state's energy {kept} J ({err})"
     );
-    assert!(app.runner.system().time() < 10.0, "{err}");
 }
 
 // ----- gestures ----------------------------------------------------------
@@ -1015,7 +1057,10 @@ fn drag_released_outside_the_view_is_cancelled() {
     click(&mut h, c);
     let p = h.state().screen_of(0).unwrap();
     let rect = h.state().view_rect().unwrap();
-    for outside in [Pos2::new(rect.left() - 40.0, p.y), Pos2::new(p.x, rect.bottom() + 60.0)] {
+    for outside in [
+        Pos2::new(rect.left() - 40.0, p.y),
+        Pos2::new(p.x, rect.bottom() + 60.0),
+    ] {
         press(&mut h, p, PointerButton::Primary, Modifiers::NONE);
         move_to(&mut h, p, outside, 8);
         release(&mut h, outside, PointerButton::Primary, Modifiers::NONE);
@@ -1027,7 +1072,12 @@ fn drag_released_outside_the_view_is_cancelled() {
     // The same drag released inside still builds.
     press(&mut h, p, PointerButton::Primary, Modifiers::NONE);
     move_to(&mut h, p, p + egui::vec2(120.0, 0.0), 8);
-    release(&mut h, p + egui::vec2(120.0, 0.0), PointerButton::Primary, Modifiers::NONE);
+    release(
+        &mut h,
+        p + egui::vec2(120.0, 0.0),
+        PointerButton::Primary,
+        Modifiers::NONE,
+    );
     assert_eq!(h.state().model.particles().len(), 2);
     assert_eq!(h.state().model.spring_count(), 1);
 }
@@ -1056,6 +1106,15 @@ fn grab_moves_cloth_corner() {
     let dist = d.norm();
     assert!(dist > 0.2, "drag of {dist} m");
     let dir = d / dist;
+    // One step ('.') from rest moves the corner by h² ks d / m, a fraction
+    // of the way: a spring pulls, the particle is not put at the cursor.
+    h.key_press(Key::Period);
+    h.step();
+    let one = (h.state().runner.system().positions()[corner] - start).dot(&dir);
+    assert!(
+        one > 0.0 && one < 0.5 * dist,
+        "one step moved {one} of {dist} m"
+    );
     h.key_press(Key::Space);
     let t0 = h.state().runner.system().time();
     let mut first = None;
@@ -1071,8 +1130,11 @@ fn grab_moves_cloth_corner() {
         worst_over = worst_over.max(along - dist);
     }
     let first = first.unwrap();
-    assert!(first < 0.9 * dist, "first frame moved {first} of {dist} m: a teleport");
-    assert!(best >= 0.5 * dist, "the corner followed {best} of {dist} m in 1 s");
+    eprintln!("cloth grab: drag {dist:.3} m, one step {one:.4} m, first frame {first:.3} m, best {best:.3} m, overshoot {worst_over:.4} m");
+    assert!(
+        best >= 0.5 * dist,
+        "the corner followed {best} of {dist} m in 1 s"
+    );
     assert!(worst_over < 0.25 * dist, "overshoot {worst_over} m");
     release(&mut h, to, PointerButton::Secondary, Modifiers::NONE);
     assert!(h.state().runner.grabbed().is_none());
@@ -1086,7 +1148,10 @@ fn grab_moves_cloth_corner() {
 fn help_overlay_lists_tools_and_shortcuts() {
     let mut h = harness(still_scene());
     assert!(!h.state().show_help);
-    assert!(h.query_by_label(Tool::Delete.help()).is_none(), "closed at start");
+    assert!(
+        h.query_by_label(Tool::Delete.help()).is_none(),
+        "closed at start"
+    );
     h.key_press(Key::F1);
     h.step();
     assert!(h.state().show_help);
@@ -1127,7 +1192,8 @@ fn inspector_shows_hovered_particle() {
 /// particle stays inside the view for its first 2 s.
 #[test]
 fn example_scene_motion_stays_in_view() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/bouncing_box.ron");
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/bouncing_box.ron");
     let mut h = harness(ViewerApp::open(path).unwrap());
     h.step();
     h.key_press(Key::Space);
@@ -1139,7 +1205,11 @@ fn example_scene_motion_stays_in_view() {
         let rect = app.view_rect().unwrap();
         for i in 0..app.runner.system().len() {
             let p = app.screen_of(i).unwrap();
-            assert!(rect.contains(p), "particle {i} at {p:?} left the view at t = {}", app.runner.system().time());
+            assert!(
+                rect.contains(p),
+                "particle {i} at {p:?} left the view at t = {}",
+                app.runner.system().time()
+            );
         }
     }
 }

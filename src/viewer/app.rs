@@ -182,7 +182,8 @@ impl ViewerApp {
             }
             Err(e) => {
                 self.model = before.model;
-                self.runner.restore(&self.model, before.system, before.mouse);
+                self.runner
+                    .restore(&self.model, before.system, before.mouse);
                 self.status = Some(format!("{label}: {e}"));
                 Err(e)
             }
@@ -433,9 +434,19 @@ impl ViewerApp {
             .scene()
             .name
             .chars()
-            .map(|c| if c.is_alphanumeric() || c == '-' || c == '_' { c } else { '-' })
+            .map(|c| {
+                if c.is_alphanumeric() || c == '-' || c == '_' {
+                    c
+                } else {
+                    '-'
+                }
+            })
             .collect();
-        let name = if name.is_empty() { "scene".to_string() } else { name };
+        let name = if name.is_empty() {
+            "scene".to_string()
+        } else {
+            name
+        };
         let mut path = self.default_dir.join(format!("{name}.ron"));
         let mut k = 2;
         while path.exists() {
@@ -449,9 +460,13 @@ impl ViewerApp {
     /// undo brings the previous scene back).
     pub fn load(&mut self) -> Result<(), ViewerError> {
         let path = PathBuf::from(self.path.trim());
-        let result = Model::load(&path).and_then(|m| self.replace(&format!("load {}", path.display()), m));
+        let result =
+            Model::load(&path).and_then(|m| self.replace(&format!("load {}", path.display()), m));
         self.status = Some(match &result {
-            Ok(()) => format!("loaded {} (Ctrl+Z: back to the previous scene)", path.display()),
+            Ok(()) => format!(
+                "loaded {} (Ctrl+Z: back to the previous scene)",
+                path.display()
+            ),
             Err(e) => e.to_string(),
         });
         result

@@ -365,7 +365,10 @@ impl ViewerApp {
         // The rest of the grabbed patch: small rings.
         let x = self.runner.system().positions();
         for s in self.runner.grabbed_all().iter().skip(1) {
-            if let Some((p, _)) = x.get(s.particle).and_then(|&x| self.camera.project(rect, x)) {
+            if let Some((p, _)) = x
+                .get(s.particle)
+                .and_then(|&x| self.camera.project(rect, x))
+            {
                 painter.circle_stroke(p, 3.5, Stroke::new(1.0, GRAB));
             }
         }

@@ -120,7 +120,12 @@ mod tests {
             let w2 = (k + ks) / m;
             let c = kd / m;
             // [[1 − h²Ω², h(1 − hc)], [−hΩ², 1 − hc]]
-            let (a11, a12, a21, a22) = (1.0 - dt * dt * w2, dt * (1.0 - dt * c), -dt * w2, 1.0 - dt * c);
+            let (a11, a12, a21, a22) = (
+                1.0 - dt * dt * w2,
+                dt * (1.0 - dt * c),
+                -dt * w2,
+                1.0 - dt * c,
+            );
             let tr = a11 + a22;
             let det = a11 * a22 - a12 * a21;
             let disc = tr * tr - 4.0 * det;
@@ -129,7 +134,10 @@ mod tests {
             } else {
                 det.sqrt()
             };
-            assert!(rho < 1.0, "K = {k}: ks {ks}, kd {kd}, spectral radius {rho}");
+            assert!(
+                rho < 1.0,
+                "K = {k}: ks {ks}, kd {kd}, spectral radius {rho}"
+            );
         }
         // Uncapped (implicit): m ω² + K exactly.
         let (ks, kd) = constants(2.0, 10.0, 3.0, 0.01, false);

@@ -12,18 +12,22 @@
 //! ```
 //!
 //! and compares them with the oldest checkpoint it keeps (the last
-//! [`KEPT`] checkpoints, so a reference from a fixed number of checks
-//! ago, not the previous check: a steady exponential growth of a few
-//! percent a step trips it too):
+//! [`KEPT`] checkpoints, a reference from a fixed number of checks ago,
+//! not the previous check) and with the *anchor*, the first checkpoint
+//! after the last change the user made (run, edit, undo), which catches a
+//! steady exponential growth of a few percent a step too slow for the
+//! window:
 //!
 //! ```text
-//! trip when  A > F_E (A_ref + A_0)     or   L > F_L max(L_ref, 1 m)
+//! trip when  A > F_E (A_ref + A_0)   or   A > F_A (A_anchor + A_0)
+//!        or  L > F_L max(L_ref, 1 m)
 //! A_0 = M (|g| max(L_ref, 1 m) + 1 m²/s²) + 2 W_mouse
 //! ```
 //!
 //! `M` is the total mass and `W_mouse` the energy stored in the mouse
 //! spring, so that a particle starting to fall or a yank of the mouse is
-//! not a blow-up; `F_E` = [`ENERGY_FACTOR`], `F_L` = [`EXTENT_FACTOR`].
+//! not a blow-up; `F_E` = [`ENERGY_FACTOR`], `F_A` = [`ANCHOR_FACTOR`],
+//! `F_L` = [`EXTENT_FACTOR`].
 //! A non-finite state is a blow-up too (the runtime refuses it).
 //!
 //! On a trip the guard hands back the oldest checkpoint's state `[x, v]`
@@ -35,6 +39,10 @@ use std::collections::VecDeque;
 /// Energy growth factor between the oldest kept checkpoint and now that
 /// counts as a blow-up.
 pub const ENERGY_FACTOR: f64 = 100.0;
+
+/// Energy growth factor between the anchor (the first checkpoint after
+/// the user's last change) and now that counts as a blow-up.
+pub const ANCHOR_FACTOR: f64 = 1000.0;
 
 /// Extent growth factor between the oldest kept checkpoint and now that
 /// counts as a blow-up.
@@ -122,6 +130,7 @@ pub enum Jump {
 #[derive(Clone, Debug, Default)]
 pub struct BlowUpGuard {
     kept: VecDeque<Checkpoint>,
+    anchor: Option<Measure>,
     since: usize,
     /// `|g|` of the scene (m/s²), for the energy floor `A_0`.
     pub gravity: f64,
@@ -139,6 +148,7 @@ impl BlowUpGuard {
     /// Forget every checkpoint (after a rebuild, reset or restore).
     pub fn clear(&mut self) {
         self.kept.clear();
+        self.anchor = None;
         self.since = 0;
     }
 
@@ -159,13 +169,15 @@ impl BlowUpGuard {
         if sys.get_state(&mut state).is_err() {
             return;
         }
+        let measure = Measure::of(sys);
+        self.anchor.get_or_insert(measure);
         if self.kept.len() == KEPT {
             self.kept.pop_front();
         }
         self.kept.push_back(Checkpoint {
             t: sys.time(),
             state,
-            measure: Measure::of(sys),
+            measure,
         });
         self.since = 0;
     }
@@ -173,7 +185,12 @@ impl BlowUpGuard {
     /// Called after every accepted step: at a checkpoint, test `sys`
     /// against the oldest checkpoint and record it if it passes.
     /// `mouse_energy` is the energy in the mouse spring now (J).
-    pub fn after_step(&mut self, sys: &ParticleSystem, dt: f64, mouse_energy: f64) -> Result<(), Jump> {
+    pub fn after_step(
+        &mut self,
+        sys: &ParticleSystem,
+        dt: f64,
+        mouse_energy: f64,
+    ) -> Result<(), Jump> {
         self.since += 1;
         if self.since < Self::every(dt) && !self.kept.is_empty() {
             return Ok(());
@@ -199,7 +216,9 @@ impl BlowUpGuard {
         }
         let mass: f64 = sys.masses().iter().sum();
         let floor = mass * (self.gravity * length + 1.0) + 2.0 * mouse_energy.max(0.0);
-        let energy_bound = ENERGY_FACTOR * (reference.energy.max(0.0) + floor);
+        let anchor = self.anchor.unwrap_or(reference).energy.max(0.0);
+        let energy_bound = (ENERGY_FACTOR * (reference.energy.max(0.0) + floor))
+            .min(ANCHOR_FACTOR * (anchor + floor));
         if !(now.energy <= energy_bound) {
             return Err(Jump::Energy {
                 energy: now.energy,

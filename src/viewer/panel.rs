@@ -13,13 +13,13 @@
 
 use super::app::ViewerApp;
 use super::camera::Camera;
+use super::format::{number, quantity};
+use super::runner::EnergySample;
+use super::tools::Hit;
 use super::tools::Tool;
 use crate::integrate::NAMES;
 use crate::scene::CollisionPolicy;
 use egui::{Color32, Key, RichText, Sense};
-use super::format::{number, quantity};
-use super::runner::EnergySample;
-use super::tools::Hit;
 use egui_plot::{AxisHints, GridMark, Line, Plot, PlotBounds, PlotPoints};
 use std::collections::VecDeque;
 
@@ -30,7 +30,10 @@ pub const SHORTCUTS: &[(&str, &str)] = &[
     ("R", "reset to the start state"),
     ("Ctrl+Z", "undo (edits, New, Load, scene picker)"),
     ("Ctrl+Shift+Z, Ctrl+Y", "redo"),
-    ("Ctrl+S", "save (to <scene>.ron when the file field is empty)"),
+    (
+        "Ctrl+S",
+        "save (to <scene>.ron when the file field is empty)",
+    ),
     ("F", "fit the view to the scene"),
     ("1 … 6", "Build, Grab, Fix, Motor, Plane, Delete"),
     ("F1, ?", "this help (Esc closes it)"),
@@ -38,7 +41,10 @@ pub const SHORTCUTS: &[(&str, &str)] = &[
 
 /// Mouse gestures in every tool (the help overlay's list).
 pub const GESTURES: &[(&str, &str)] = &[
-    ("right-press a particle", "grab it and its neighbours (a mouse spring, any tool)"),
+    (
+        "right-press a particle",
+        "grab it and its neighbours (a mouse spring, any tool)",
+    ),
     ("right-drag empty space", "pan (orbit in 3D; Shift: pan)"),
     ("middle-drag", "pan"),
     ("wheel", "zoom about the cursor"),
@@ -157,7 +163,9 @@ impl ViewerApp {
         if self.fit_pending && rect.width() > 10.0 {
             // Frame where the scene will be in its first seconds, not only
             // where it starts (a bouncing box, a swinging cloth).
-            let points = self.runner.lookahead(2.0, std::time::Duration::from_millis(80));
+            let points = self
+                .runner
+                .lookahead(2.0, std::time::Duration::from_millis(80));
             self.camera.fit(rect, points.into_iter());
             self.fit_pending = false;
         }
@@ -209,10 +217,18 @@ impl ViewerApp {
             {
                 let _ = self.save();
             }
-            if ui.button("New").on_hover_text("an empty scene (undoable)").clicked() {
+            if ui
+                .button("New")
+                .on_hover_text("an empty scene (undoable)")
+                .clicked()
+            {
                 let _ = self.replace("new scene", super::model::Model::new());
             }
-            if ui.button("Cloth 32").on_hover_text("the cloth-32 benchmark (undoable)").clicked() {
+            if ui
+                .button("Cloth 32")
+                .on_hover_text("the cloth-32 benchmark (undoable)")
+                .clicked()
+            {
                 if let Ok(m) = super::model::Model::cloth(32) {
                     let _ = self.replace("cloth 32", m);
                 }
@@ -225,7 +241,10 @@ impl ViewerApp {
                 .show_ui(ui, |ui| {
                     for path in &self.example_scenes {
                         let name = path.file_stem().map(|s| s.to_string_lossy().to_string());
-                        if ui.selectable_label(false, name.unwrap_or_default()).clicked() {
+                        if ui
+                            .selectable_label(false, name.unwrap_or_default())
+                            .clicked()
+                        {
                             chosen = Some(path.clone());
                         }
                     }
@@ -276,7 +295,9 @@ impl ViewerApp {
                     .color(Color32::from_rgb(200, 30, 30))
                     .strong(),
             );
-            ui.label("The state from before the jump is kept: lower dt, raise damping, undo, or Reset.");
+            ui.label(
+                "The state from before the jump is kept: lower dt, raise damping, undo, or Reset.",
+            );
         }
         let mut name = self.runner.settings().name.clone();
         egui::ComboBox::from_label("Integrator")
@@ -337,8 +358,11 @@ impl ViewerApp {
         let gravity = self.model.gravity();
         let mut g = -gravity.y;
         let mut drag = self.model.drag();
-        let a = ui.add(egui::Slider::new(&mut g, -20.0..=20.0).update_while_editing(false)
-                .text("gravity (m/s²)"));
+        let a = ui.add(
+            egui::Slider::new(&mut g, -20.0..=20.0)
+                .update_while_editing(false)
+                .text("gravity (m/s²)"),
+        );
         let b = ui.add(
             egui::Slider::new(&mut drag, 0.0..=10.0)
                 .logarithmic(true)
@@ -396,12 +420,21 @@ impl ViewerApp {
                 .update_while_editing(false)
                 .text("grab ω (rad/s)"),
         );
-        ui.add(egui::Slider::new(&mut s.motor_omega, -20.0..=20.0).update_while_editing(false)
-                .text("motor ω (rad/s)"));
-        ui.add(egui::Slider::new(&mut s.restitution, 0.0..=1.0).update_while_editing(false)
-                .text("plane restitution"));
-        ui.add(egui::Slider::new(&mut s.friction, 0.0..=10.0).update_while_editing(false)
-                .text("plane friction k_f"));
+        ui.add(
+            egui::Slider::new(&mut s.motor_omega, -20.0..=20.0)
+                .update_while_editing(false)
+                .text("motor ω (rad/s)"),
+        );
+        ui.add(
+            egui::Slider::new(&mut s.restitution, 0.0..=1.0)
+                .update_while_editing(false)
+                .text("plane restitution"),
+        );
+        ui.add(
+            egui::Slider::new(&mut s.friction, 0.0..=10.0)
+                .update_while_editing(false)
+                .text("plane friction k_f"),
+        );
         ui.horizontal(|ui| {
             if ui.button("Add floor").clicked() {
                 let y = self
@@ -503,7 +536,11 @@ impl ViewerApp {
         ));
         self.strain_legend(ui);
         let shown = self.hovered.or(self.selected);
-        let title = if self.hovered.is_some() { "Under the cursor" } else { "Selected" };
+        let title = if self.hovered.is_some() {
+            "Under the cursor"
+        } else {
+            "Selected"
+        };
         match shown {
             Some(Hit::Particle(i)) if i < x.len() => {
                 let p = self.model.particles()[i];
@@ -523,7 +560,11 @@ impl ViewerApp {
             Some(Hit::Spring(k)) => {
                 if let Some(s) = self.model.springs().nth(k) {
                     let l = (x[s.a] - x[s.b]).norm();
-                    let strain = if s.rest > 0.0 { (l - s.rest) / s.rest } else { 0.0 };
+                    let strain = if s.rest > 0.0 {
+                        (l - s.rest) / s.rest
+                    } else {
+                        0.0
+                    };
                     ui.label(format!("{title}: spring {k} ({} – {})", s.a, s.b));
                     ui.label(format!(
                         "rest {} · length {} · C {}",
@@ -542,18 +583,26 @@ impl ViewerApp {
             Some(Hit::Plane(k)) => {
                 if let Some(p) = self.model.planes().nth(k) {
                     ui.label(format!("{title}: plane {k}, normal ({})", vec3(&p.normal)));
-                    ui.label(format!("restitution {} · friction {}", number(p.restitution, 3), number(p.friction, 3)));
+                    ui.label(format!(
+                        "restitution {} · friction {}",
+                        number(p.restitution, 3),
+                        number(p.friction, 3)
+                    ));
                 }
             }
             _ => {
-                ui.label(RichText::new("hover or click a particle or spring to inspect it").small());
+                ui.label(
+                    RichText::new("hover or click a particle or spring to inspect it").small(),
+                );
             }
         }
     }
 
     fn strain_legend(&self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
-            ui.label(RichText::new(format!("strain −{} %", number(100.0 * STRAIN_FULL, 2))).small());
+            ui.label(
+                RichText::new(format!("strain −{} %", number(100.0 * STRAIN_FULL, 2))).small(),
+            );
             let (rect, _) = ui.allocate_exact_size(egui::vec2(90.0, 10.0), Sense::hover());
             let mut mesh = egui::Mesh::default();
             let n = 16;
@@ -570,7 +619,9 @@ impl ViewerApp {
                 }
             }
             ui.painter().add(egui::Shape::mesh(mesh));
-            ui.label(RichText::new(format!("+{} % (stretched)", number(100.0 * STRAIN_FULL, 2))).small());
+            ui.label(
+                RichText::new(format!("+{} % (stretched)", number(100.0 * STRAIN_FULL, 2))).small(),
+            );
         });
     }
 
@@ -594,13 +645,15 @@ impl ViewerApp {
                     }
                 });
                 ui.heading("Gestures");
-                egui::Grid::new("help-gestures").striped(true).show(ui, |ui| {
-                    for (g, what) in GESTURES {
-                        ui.label(*g);
-                        ui.label(*what);
-                        ui.end_row();
-                    }
-                });
+                egui::Grid::new("help-gestures")
+                    .striped(true)
+                    .show(ui, |ui| {
+                        for (g, what) in GESTURES {
+                            ui.label(*g);
+                            ui.label(*what);
+                            ui.end_row();
+                        }
+                    });
                 ui.heading("Keys");
                 egui::Grid::new("help-keys").striped(true).show(ui, |ui| {
                     for (k, what) in SHORTCUTS {
@@ -671,7 +724,11 @@ pub fn ticks(lo: f64, hi: f64) -> Vec<f64> {
 
 fn grid_marks(bounds: (f64, f64)) -> Vec<GridMark> {
     let t = ticks(bounds.0, bounds.1);
-    let step = if t.len() > 1 { t[1] - t[0] } else { bounds.1 - bounds.0 };
+    let step = if t.len() > 1 {
+        t[1] - t[0]
+    } else {
+        bounds.1 - bounds.0
+    };
     t.into_iter()
         .map(|value| GridMark {
             value,
@@ -687,12 +744,26 @@ mod tests {
     /// Every range gets 3 to 6 ticks, all inside it, evenly spaced.
     #[test]
     fn ticks_are_few_and_inside() {
-        for (lo, hi) in [(0.0, 1.0), (-3.2, 17.9), (0.0, 0.0013), (1e5, 1.00002e5), (-1e9, 3e9), (13.9, 14.0)] {
+        for (lo, hi) in [
+            (0.0, 1.0),
+            (-3.2, 17.9),
+            (0.0, 0.0013),
+            (1e5, 1.00002e5),
+            (-1e9, 3e9),
+            (13.9, 14.0),
+        ] {
             let t = ticks(lo, hi);
             assert!((3..=6).contains(&t.len()), "{lo}..{hi}: {t:?}");
-            assert!(t.iter().all(|&v| v >= lo - 1e-12 * hi.abs() && v <= hi + 1e-12 * hi.abs()), "{t:?}");
+            assert!(
+                t.iter()
+                    .all(|&v| v >= lo - 1e-12 * hi.abs() && v <= hi + 1e-12 * hi.abs()),
+                "{t:?}"
+            );
             let d = t[1] - t[0];
-            assert!(t.windows(2).all(|w| ((w[1] - w[0]) - d).abs() < 1e-9 * d), "{t:?}");
+            assert!(
+                t.windows(2).all(|w| ((w[1] - w[0]) - d).abs() < 1e-9 * d),
+                "{t:?}"
+            );
         }
     }
 
@@ -713,6 +784,9 @@ mod tests {
                 assert!(e > lo && e < hi, "{e} outside {lo}..{hi}");
             }
         }
-        assert!(hi >= 1e4 + 0.05 * (1e4 + 2.0), "a margin above the spike: {hi}");
+        assert!(
+            hi >= 1e4 + 0.05 * (1e4 + 2.0),
+            "a margin above the spike: {hi}"
+        );
     }
 }

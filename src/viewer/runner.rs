@@ -407,7 +407,8 @@ impl Runner {
             let failure = match self.stepper.step(&mut self.sys, dt) {
                 Err(e) => Some(e.to_string()),
                 Ok(()) => {
-                    let mouse = grab::stored_energy(self.grabbed_all().iter(), self.sys.positions());
+                    let mouse =
+                        grab::stored_energy(self.grabbed_all().iter(), self.sys.positions());
                     match self.guard.after_step(&self.sys, dt, mouse) {
                         Ok(()) => None,
                         Err(Jump::Energy { energy, bound }) => Some(format!(
@@ -478,7 +479,13 @@ impl Runner {
     /// particles of its neighbourhood ([`grab::neighbourhood`]) with
     /// springs to `target` plus their offsets from `i`; `omega` is the
     /// grab setting `ω` (rad/s) of [`grab::constants`].
-    pub fn grab(&mut self, model: &Model, i: usize, target: Vec3, omega: f64) -> Result<(), SimError> {
+    pub fn grab(
+        &mut self,
+        model: &Model,
+        i: usize,
+        target: Vec3,
+        omega: f64,
+    ) -> Result<(), SimError> {
         if i >= self.sys.len() || self.sys.is_controlled(i) || self.mouse.is_empty() {
             return Ok(());
         }

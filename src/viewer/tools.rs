@@ -257,7 +257,10 @@ impl ViewerApp {
         });
         if let (true, Hit::Particle(i)) = (grabbing, hit) {
             let target = self.cursor_world(rect, origin, i);
-            if let Err(e) = self.runner.grab(&self.model, i, target, self.settings.grab_omega) {
+            if let Err(e) = self
+                .runner
+                .grab(&self.model, i, target, self.settings.grab_omega)
+            {
                 self.status = Some(format!("grab: {e}"));
             }
         }
