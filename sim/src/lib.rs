@@ -28,6 +28,8 @@ pub mod scenes;
 // Spatial interaction forces on spatial buckets (issue 5).
 pub mod spatial;
 mod system;
+// Derivative and force-law checks for tests (`phasespace::testing`).
+pub mod testing;
 
 pub use collide::{Colliding, ContactSettings, Friction, PlaneCollider, Policy};
 pub use constraint::{Constraint, ConstraintEval, ConstraintSecond};
