@@ -1,23 +1,28 @@
-//! The generated derivatives agree with finite differences.
+//! The generated derivatives agree with finite differences, checked by
+//! the public checker `phasespace::testing`.
 //!
 //! For every standard constraint and several test functions mixing the
-//! intrinsics, on 1,000 random states each (proptest):
+//! intrinsics:
 //!
-//! * `J` against central differences of the generated `value`;
-//! * `H` (from `eval_second`) against central differences of the generated `J`;
-//! * `∂Ċ/∂x` against central differences of the generated `Ċ`;
-//! * `Ċ` against the central time derivative of `C` along the moving state
-//!   `x(s) = x + s v`, `t(s) = t + s`;
-//! * the fused functions (`eval`, `eval_second`, `value_gradient`,
-//!   `value_gradient_hessian` and their `_into` forms) against each other.
+//! * on 1,000 random states each (proptest, kept a fixed distance away from
+//!   singular points), `testing::check_state`: `J`, `H` and `∂Ċ/∂x` against
+//!   central differences of the generated `value`, `J` and `Ċ`; `Ċ` against
+//!   the time derivative of `C` along the moving state `x(s) = x + s v`,
+//!   `t(s) = t + s`; the fused functions (`value`, `eval`, `eval_second`,
+//!   the lane programs) against each other; every state must be resolved
+//!   by the differences and agree;
+//! * on 256 states of a seeded `testing::Checker` each, one in four
+//!   near-degenerate (particles nearly coincident, collinear or coplanar),
+//!   the same comparisons; states at a singular point or with a kink or
+//!   branch switch inside every stencil are skipped, and at least half of
+//!   them must be compared;
+//! * `value_gradient`, `value_gradient_hessian` and their `_into` forms
+//!   against `eval` and `eval_second`.
 //!
-//! Tolerance. The five-point central difference with step `h` has
-//! truncation error `h⁴/30 |f⁽⁵⁾|` and rounding error about `ε |f| / h`
-//! (`ε = 2.2e-16`). With `h = 1e-4` and the states kept a fixed distance
-//! away from singular points (so that `f` and its first five derivatives
-//! stay below about 1e6), both are below `1e-10`; we accept
-//! `1e-6 (1 + |derivative|)`, with margin for the worst conditioned states
-//! and still far below the O(1) error of a wrong rule.
+//! The checker chooses the steps (from `10⁻³` of the state's feature size,
+//! halved until three central differences converge at second order) and
+//! the tolerance (twice the Richardson estimate's measured error), and
+//! prints them in its report.
 
 // The behaviour functions themselves are only used through their structs;
 // index loops run over J, H and the FD stencils together.
@@ -28,11 +33,9 @@ use phasespace::sim::constraint::{
     Angle, Coincidence, Distance, MovingPin, PointOnCircle, PointOnPlane, TetrahedronVolume,
     TriangleArea,
 };
+use phasespace::testing::{check_state, Checker, Outcome, Report};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-
-const H: f64 = 1e-4;
-const TOL: f64 = 1e-6;
 
 /// Dihedral angle of the benchmark (scenes/README.md §4).
 #[constraint]
@@ -86,75 +89,33 @@ fn mix_vector(a: Vec3, b: Vec3, #[time] t: f64) -> Vec3 {
         + Vec3::new(d.x.exp(), d.y.atan(), (t * d.z).sin())
 }
 
-fn close(what: &str, analytic: f64, fd: f64) -> Result<(), TestCaseError> {
-    let tol = TOL * (1.0 + analytic.abs());
+/// `a` and `b` agree to rounding (they may factor differently).
+fn close(what: &str, analytic: f64, other: f64) -> Result<(), TestCaseError> {
+    let tol = 1e-12 * (1.0 + analytic.abs());
     prop_assert!(
-        (analytic - fd).abs() <= tol,
-        "{what}: analytic {analytic:e}, finite difference {fd:e}, diff {:e} > {tol:e}",
-        (analytic - fd).abs()
+        (analytic - other).abs() <= tol,
+        "{what}: {analytic:e} against {other:e}, diff {:e} > {tol:e}",
+        (analytic - other).abs()
     );
     Ok(())
 }
 
-fn shifted<const N: usize>(x: &[Vec3; N], p: usize, h: f64) -> [Vec3; N] {
-    let mut y = *x;
-    y[p / 3][p % 3] += h;
-    y
-}
-
-/// Every check of the module docs for one constraint at one state.
-/// The five-point central difference `f'(0) ≈ [8 (f(h) − f(−h)) − (f(2h) − f(−2h))] / 12h`.
-fn fd(f: impl Fn(f64) -> f64) -> f64 {
-    (8.0 * (f(H) - f(-H)) - (f(2.0 * H) - f(-2.0 * H))) / (12.0 * H)
-}
-
-/// Every check of the module docs for one constraint at one state.
+/// Every check of `testing::check_state` for one constraint at one state,
+/// which must be compared in full (no singular or unresolved entry).
 fn check<C: Constraint<N, D>, const N: usize, const D: usize>(
     c: &C,
     x: [Vec3; N],
     v: [Vec3; N],
     t: f64,
 ) -> Result<(), TestCaseError> {
-    let (e, s) = c.eval_second(&x, &v, t);
-    let e1 = c.eval(&x, &v, t);
-    let value = c.value(&x, t);
-    for k in 0..D {
-        // The fused functions agree (to rounding: they may factor differently).
-        close("eval vs value", e1.c[k], value[k])?;
-        close("eval_second vs eval: C", e.c[k], e1.c[k])?;
-        close("eval_second vs eval: Ċ", e.cdot[k], e1.cdot[k])?;
-        for p in 0..3 * N {
-            close(
-                "eval_second vs eval: J",
-                e.jac[k][p / 3][p % 3],
-                e1.jac[k][p / 3][p % 3],
-            )?;
-        }
-        // Ċ along the motion, including ∂C/∂t.
-        let along = fd(|h| {
-            let y: [Vec3; N] = std::array::from_fn(|i| x[i] + v[i] * h);
-            c.value(&y, t + h)[k]
-        });
-        close("Ċ vs d/ds C(x + s v, t + s)", e.cdot[k], along)?;
-        for p in 0..3 * N {
-            let (i, a) = (p / 3, p % 3);
-            let dj = fd(|h| c.value(&shifted(&x, p, h), t)[k]);
-            close(&format!("J[{k}][{i}][{a}]"), e.jac[k][i][a], dj)?;
-            let dcdot = fd(|h| c.eval(&shifted(&x, p, h), &v, t).cdot[k]);
-            close(&format!("∂Ċ[{k}]/∂x[{i}][{a}]"), s.dcdot_dx[k][i][a], dcdot)?;
-            for q in 0..3 * N {
-                let (j, b) = (q / 3, q % 3);
-                // H[k][j][i][(b, a)] = ∂J[k][j][b] / ∂x[i][a]
-                let dh = fd(|h| c.eval(&shifted(&x, p, h), &v, t).jac[k][j][b]);
-                close(
-                    &format!("H[{k}][{j}][{i}][({b},{a})]"),
-                    s.hess[k][j][i][(b, a)],
-                    dh,
-                )?;
-            }
-        }
+    match check_state(c, &x, &v, t) {
+        Ok(Outcome::Checked(_)) => Ok(()),
+        Ok(other) => Err(TestCaseError::fail(format!(
+            "`{}` not compared at x = {x:?}, v = {v:?}, t = {t}: {other:?}",
+            C::NAME
+        ))),
+        Err(m) => Err(TestCaseError::fail(m.to_string())),
     }
-    Ok(())
 }
 
 fn vecs<const N: usize>(c: &[f64]) -> [Vec3; N] {
@@ -411,4 +372,129 @@ proptest! {
             }
         }
     }
+}
+
+/// The seeded checker's verdict on one constraint: passed, with most
+/// states compared, near-degenerate ones among them where the constraint
+/// has two particles or more.
+fn passes(r: Result<Report, phasespace::testing::CheckError>, degenerate: bool) {
+    let r = r.unwrap_or_else(|e| panic!("{e}"));
+    println!("{r}");
+    assert!(
+        r.checked * 4 >= r.drawn * 3,
+        "fewer than 3/4 of the states compared:\n{r}"
+    );
+    if degenerate {
+        assert!(r.near_degenerate >= r.drawn / 8, "{r}");
+    }
+}
+
+#[test]
+fn checker_passes_the_standard_constraints() {
+    let ck = Checker::new(0x5EED_0019);
+    passes(
+        ck.check_with(|g| Distance {
+            particles: [0, 1],
+            r: g.uniform(0.0, 1.0),
+        }),
+        true,
+    );
+    passes(ck.check(&Coincidence { particles: [0, 1] }), true);
+    passes(
+        ck.check_with(|g| Angle {
+            particles: [0, 1, 2],
+            theta0: g.uniform(0.0, 3.0),
+        }),
+        true,
+    );
+    passes(
+        ck.check_with(|g| TriangleArea {
+            particles: [0, 1, 2],
+            a0: g.uniform(0.0, 1.0),
+        }),
+        true,
+    );
+    passes(
+        ck.check_with(|g| TetrahedronVolume {
+            particles: [0, 1, 2, 3],
+            v0: g.uniform(-0.5, 0.5),
+        }),
+        true,
+    );
+    passes(
+        ck.check_with(|g| {
+            let n = g.direction();
+            PointOnPlane {
+                particles: [0],
+                px: g.uniform(-1.0, 1.0),
+                py: 0.2,
+                pz: -0.3,
+                nx: n.x,
+                ny: n.y,
+                nz: n.z,
+            }
+        }),
+        false,
+    );
+    passes(
+        ck.check_with(|g| {
+            let n = g.direction();
+            let r = g.uniform(0.1, 1.0);
+            PointOnCircle {
+                particles: [0],
+                cx: 0.1,
+                cy: 0.2,
+                cz: -0.1,
+                nx: n.x,
+                ny: n.y,
+                nz: n.z,
+                r,
+            }
+        }),
+        false,
+    );
+    passes(
+        ck.check_with(|g| MovingPin {
+            particles: [0],
+            cx: 0.5,
+            cy: -0.5,
+            cz: 0.25,
+            r: g.uniform(0.0, 1.0),
+            omega: 2.5,
+        }),
+        false,
+    );
+}
+
+#[test]
+fn checker_passes_the_mixed_test_functions() {
+    let ck = Checker::new(0x5EED_0020);
+    passes(
+        ck.check_with(|g| Dihedral {
+            particles: [0, 1, 2, 3],
+            theta0: g.uniform(-3.0, 3.0),
+        }),
+        true,
+    );
+    passes(
+        ck.check_with(|g| MixTranscendental {
+            particles: [0, 1],
+            k: g.uniform(0.0, 1.0),
+        }),
+        true,
+    );
+    passes(
+        ck.check(&MixPiecewise {
+            particles: [0, 1, 2],
+        }),
+        true,
+    );
+    passes(
+        ck.check_with(|g| MixTimed {
+            particles: [0, 1],
+            w: g.uniform(0.0, 1.0),
+        }),
+        true,
+    );
+    passes(ck.check(&MixVector { particles: [0, 1] }), true);
 }

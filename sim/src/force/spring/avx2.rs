@@ -27,12 +27,10 @@
 //!
 //! A piece's chunks are computed first, into a buffer of registers, and
 //! scattered after: the computing loop has no memory updates, so the
-//! processor overlaps several chunks' square roots. (Scattering each chunk
-//! four chunks after computing it, in the same loop, made a cloth-128 step
-//! 1.24× slower; computing two chunks per iteration 1.05× slower, both
-//! measured against this in alternating batches of one process.) Lanes past the end of
-//! a piece are computed from whatever particles follow (the coordinate
-//! arrays are padded) and zeroed with a lane mask.
+//! processor overlaps several chunks' square roots (the alternatives
+//! measured are in `docs/performance.md`). Lanes past the end of a piece
+//! are computed from whatever particles follow (the coordinate arrays are
+//! padded) and zeroed with a lane mask.
 //!
 //! # Scatter
 //!
