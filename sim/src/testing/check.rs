@@ -22,6 +22,9 @@
 //! when `|analytic − R| ≤ 2 e + 64 ε G`, with `e` the quotient's error
 //! bound and `G` the largest entry of the same quantity at the state.
 
+// k, i, j, a, b index C, J, H, ∂Ċ/∂x and the axis names together.
+#![allow(clippy::needless_range_loop)]
+
 use super::diff::{shift, Estimate, Stencil};
 use super::error::{Mismatch, StateDump};
 use super::sample::Degeneracy;
@@ -110,7 +113,7 @@ pub fn check_state<C: Constraint<N, D>, const N: usize, const D: usize>(
     x: &[Vec3; N],
     v: &[Vec3; N],
     t: f64,
-) -> Result<Outcome, Mismatch> {
+) -> Result<Outcome, Box<Mismatch>> {
     check_drawn(c, x, v, t, None)
 }
 
@@ -165,7 +168,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Ctx<'_, C, N, D> {
         tol: f64,
         scale: f64,
         step: Option<(f64, f64)>,
-    ) -> Result<(), Mismatch> {
+    ) -> Result<(), Box<Mismatch>> {
         let diff = (value - expected).abs();
         let s = self.stat(quantity);
         s.entries += 1;
@@ -181,7 +184,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Ctx<'_, C, N, D> {
             return Ok(());
         }
         s.worst = f64::INFINITY;
-        Err(Mismatch {
+        Err(Box::new(Mismatch {
             owner: C::NAME,
             entry: entry(),
             value,
@@ -190,7 +193,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Ctx<'_, C, N, D> {
             tolerance: tol,
             step,
             state: self.dump(),
-        })
+        }))
     }
 
     /// Compare `value` with a difference quotient (or note it unresolved).
@@ -202,7 +205,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Ctx<'_, C, N, D> {
         reference: &'static str,
         estimate: Option<Estimate>,
         family: f64,
-    ) -> Result<(), Mismatch> {
+    ) -> Result<(), Box<Mismatch>> {
         let Some(e) = estimate else {
             if self.unresolved.is_none() {
                 self.unresolved = Some(entry());
@@ -229,7 +232,7 @@ pub(crate) fn check_drawn<C: Constraint<N, D>, const N: usize, const D: usize>(
     v: &[Vec3; N],
     t: f64,
     drawn: Option<(usize, Option<Degeneracy>)>,
-) -> Result<Outcome, Mismatch> {
+) -> Result<Outcome, Box<Mismatch>> {
     let value = c.value(x, t);
     let e = c.eval(x, v, t);
     let (e2, s) = c.eval_second(x, v, t);

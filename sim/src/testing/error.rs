@@ -73,12 +73,12 @@ impl fmt::Display for Mismatch {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "`{}`: {} = {:e}, but {} give {:e} (difference {:.3e} > tolerance {:.3e}",
+            "`{}`: {} = {:e}, against {:e} from {} (difference {:.3e} > tolerance {:.3e}",
             self.owner,
             self.entry,
             self.value,
-            self.reference,
             self.expected,
+            self.reference,
             (self.value - self.expected).abs(),
             self.tolerance,
         )?;
@@ -132,5 +132,11 @@ pub enum CheckError {
 impl From<Mismatch> for CheckError {
     fn from(m: Mismatch) -> Self {
         CheckError::Mismatch(Box::new(m))
+    }
+}
+
+impl From<Box<Mismatch>> for CheckError {
+    fn from(m: Box<Mismatch>) -> Self {
+        CheckError::Mismatch(m)
     }
 }

@@ -31,13 +31,10 @@
 //! use phasespace_sim::constraint::TriangleArea;
 //! use phasespace_sim::testing::Checker;
 //!
-//! #[test]
-//! fn area_derivatives() {
-//!     let report = Checker::new(7).check(&TriangleArea { particles: [0, 1, 2], a0: 0.1 }).unwrap();
-//!     assert!(report.checked > 200);
-//! }
-//! # let report = Checker::new(7).check(&TriangleArea { particles: [0, 1, 2], a0: 0.1 }).unwrap();
-//! # assert!(report.checked > 200, "{report}");
+//! // In a test: panics with the first entry that disagrees.
+//! let area = TriangleArea { particles: [0, 1, 2], a0: 0.1 };
+//! let report = Checker::new(7).check(&area).unwrap_or_else(|e| panic!("{e}"));
+//! assert!(report.checked > 200, "{report}");
 //! ```
 //!
 //! The generator is [`Rng`] (xoshiro256** seeded by splitmix64): the same

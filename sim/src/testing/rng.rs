@@ -74,7 +74,7 @@ impl Rng {
             return 0;
         }
         // Multiply-shift: bias below 2⁻³² for the small n used here.
-        ((self.next_u64() >> 32) * n as u64 >> 32) as usize
+        (((self.next_u64() >> 32) * n as u64) >> 32) as usize
     }
 
     /// A vector with components uniform in `[−r, r)`.

@@ -15,7 +15,7 @@
 //! report exactly that entry.
 
 use super::*;
-use crate::constraint::{Constraint, ConstraintEval, ConstraintSecond, Distance};
+use crate::constraint::{Constraint, ConstraintEval, ConstraintSecond};
 use crate::force::DampedSpring;
 use crate::{Gravity, Matrix3, SimError, Vec3};
 
@@ -139,9 +139,9 @@ impl Constraint<3, 1> for Bent {
     }
 }
 
-fn mismatch(fault: Fault) -> Mismatch {
+fn mismatch(fault: Fault) -> Box<Mismatch> {
     match Checker::new(11).check(&Bent::new(fault)) {
-        Err(CheckError::Mismatch(m)) => *m,
+        Err(CheckError::Mismatch(m)) => m,
         other => panic!("{fault:?} not reported as a mismatch: {other:?}"),
     }
 }
