@@ -99,3 +99,19 @@ fn force_at_a_given_state() {
     assert!((f[0] - Vec3::new(-3.0, 0.0, 0.0)).norm() < 1e-12, "{f:?}");
     assert_eq!(f[1], -f[0]);
 }
+
+/// The Jacobian blocks the generated spring gives implicit integrators
+/// (`∂f/∂x` exact, `∂f/∂v`) agree with central differences of its force.
+#[test]
+fn generated_spring_jacobians_match_its_force() {
+    let spring = Distance {
+        particles: [0, 1],
+        r: 0.4,
+    }
+    .spring(60.0, 0.8);
+    let report = Checker::new(5)
+        .check_force_jacobians(&spring)
+        .unwrap_or_else(|e| panic!("{e}"));
+    println!("{report}");
+    assert!(report.checked >= 200, "{report}");
+}

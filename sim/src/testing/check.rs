@@ -59,6 +59,22 @@ pub struct QuantityStats {
 }
 
 impl QuantityStats {
+    pub(crate) fn named(name: &'static str) -> Self {
+        Self::new(name)
+    }
+
+    /// Count one comparison at tolerance `tol` (quantity scale `scale`,
+    /// step `step`).
+    pub(crate) fn record(&mut self, tol: f64, scale: f64, step: Option<f64>) {
+        self.entries += 1;
+        if let Some(h) = step {
+            self.steps = Some(self.steps.map_or((h, h), |(a, b)| (a.min(h), b.max(h))));
+        }
+        if scale > 0.0 {
+            self.max_relative_tolerance = self.max_relative_tolerance.max(tol / scale);
+        }
+    }
+
     fn new(name: &'static str) -> Self {
         Self {
             name,
@@ -171,13 +187,7 @@ impl<C: Constraint<N, D>, const N: usize, const D: usize> Ctx<'_, C, N, D> {
     ) -> Result<(), Box<Mismatch>> {
         let diff = (value - expected).abs();
         let s = self.stat(quantity);
-        s.entries += 1;
-        if let Some((h, _)) = step {
-            s.steps = Some(s.steps.map_or((h, h), |(a, b)| (a.min(h), b.max(h))));
-        }
-        if scale > 0.0 {
-            s.max_relative_tolerance = s.max_relative_tolerance.max(tol / scale);
-        }
+        s.record(tol, scale, step.map(|(h, _)| h));
         if diff <= tol {
             // NaN never gets here: `diff <= tol` is false for it.
             s.worst = s.worst.max(if tol > 0.0 { diff / tol } else { 0.0 });

@@ -3,6 +3,7 @@
 
 use super::check::{check_drawn, Outcome, QuantityStats};
 use super::error::{CheckError, Mismatch, StateDump};
+use super::jacobian::check_jacobians_at;
 use super::probe::{force_at_state, State};
 use super::rng::Rng;
 use super::sample::{degenerate, Degeneracy};
@@ -387,6 +388,51 @@ impl Checker {
             report.near_degenerate += kind.is_some() as usize;
         }
         report.add(&[stats]);
+        report.enough()
+    }
+
+    /// Compare the Jacobian blocks `force` adds for implicit integrators
+    /// ([`Force::add_jacobians`] in [`Stiffness::Exact`](crate::force::Stiffness::Exact)
+    /// mode) with central differences of the force in every position and
+    /// velocity coordinate, on the states of [`check_law`](Checker::check_law).
+    ///
+    /// ```
+    /// use phasespace_sim::{testing::Checker, DampedSpring};
+    ///
+    /// Checker::new(3).check_force_jacobians(&DampedSpring::new(0, 1, 0.5, 40.0, 0.2))?;
+    /// # Ok::<(), phasespace_sim::testing::CheckError>(())
+    /// ```
+    ///
+    /// # Errors
+    ///
+    /// [`CheckError::Mismatch`] naming the block entry
+    /// (`∂f/∂x[i][j].ab = ∂f_i.a/∂x_j.b`), both values and the state; the
+    /// errors of [`force_at_state`](super::force_at_state); too few states.
+    pub fn check_force_jacobians<F: Force>(&self, force: &F) -> Result<Report, CheckError> {
+        let mut rng = Rng::new(self.seed);
+        let mut on: Vec<usize> = force.particles().to_vec();
+        on.sort_unstable();
+        on.dedup();
+        let n = on.last().map_or(3, |&m| m + 1);
+        let mut report = Report::new(force.kind(), self.seed);
+        for index in 0..self.states {
+            let (x, v, t, kind) = self.draw_state(&mut rng, index, n, &on);
+            let mass: Vec<f64> = (0..n).map(|_| rng.uniform(0.5, 2.0)).collect();
+            report.drawn += 1;
+            if !self.kept(&x, &v, t) {
+                report.filtered += 1;
+                continue;
+            }
+            match check_jacobians_at(force, &State { x, v, mass, t }, Some((index, kind)))? {
+                Outcome::Checked(stats) => {
+                    report.checked += 1;
+                    report.near_degenerate += kind.is_some() as usize;
+                    report.add(&stats);
+                }
+                Outcome::Singular(_) => report.singular += 1,
+                Outcome::Unresolved(_) => report.unresolved += 1,
+            }
+        }
         report.enough()
     }
 

@@ -22,6 +22,9 @@
 //!   unresolved.
 //! * [`Checker::check_law`] and [`assert_matches_law`] compare a
 //!   [`Force`](crate::force::Force) with the force law written out by hand.
+//! * [`Checker::check_force_jacobians`] compares the blocks `∂f/∂x`,
+//!   `∂f/∂v` a force gives implicit integrators with central differences
+//!   of the force.
 //! * [`force_at`] evaluates any force at given `(x, v, t)`.
 //!
 //! Every error names the entry (`J[0][2].y`: component 0, particle slot 2,
@@ -44,6 +47,7 @@ mod check;
 mod checker;
 mod diff;
 mod error;
+mod jacobian;
 mod probe;
 mod rng;
 mod sample;

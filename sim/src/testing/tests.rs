@@ -397,3 +397,27 @@ fn force_at_refuses_bad_input() {
         "{err}"
     );
 }
+
+/// The hand-written spring's exact Jacobians pass; the generated energy
+/// force's too; a spring whose stiffness block is off by a constant fails
+/// naming a block entry.
+#[test]
+fn force_jacobians_checked() {
+    let spring = DampedSpring::new(0, 1, 0.5, 40.0, 0.3);
+    let r = Checker::new(4)
+        .check_force_jacobians(&spring)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(r.checked >= 200, "{r}");
+    let bent = crate::force::EnergyForce::new(Bent::new(Fault::None), 7.0, 0.4);
+    let r = Checker::new(4)
+        .check_force_jacobians(&bent)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(r.checked >= 200, "{r}");
+    // The energy force of a Bent whose H is wrong has a wrong ∂f/∂x.
+    let wrong =
+        crate::force::EnergyForce::new(Bent::new(Fault::Hessian(1, 2, 0, 2, 1e-2)), 7.0, 0.4);
+    match Checker::new(4).check_force_jacobians(&wrong) {
+        Err(CheckError::Mismatch(m)) => assert!(m.entry.starts_with("∂f/∂x["), "{m}"),
+        other => panic!("not refused: {other:?}"),
+    }
+}
