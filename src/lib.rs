@@ -46,7 +46,7 @@ pub mod prelude {
     pub use phasespace_sim::collide::{
         Colliding, ContactSettings, Friction, PlaneCollider, Policy,
     };
-    pub use phasespace_sim::constraint::Constraint;
+    pub use phasespace_sim::constraint::{self, Constraint, ConstraintType, Gradients};
     pub use phasespace_sim::control::{CircleMotor, Controller, Fixed};
     pub use phasespace_sim::force::{
         DampedSpring, Drag, EnergyForce, Force, ForceContext, Gravity, MouseSpring, ParticleDrag,

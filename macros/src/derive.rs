@@ -127,6 +127,37 @@ fn linear_layer(g: &Graph, roots: &[Id], m: usize) -> Linear {
     Linear { z, a }
 }
 
+/// The coordinates as the variables: `z = x`, `A = I`.
+fn identity_layer(g: &mut Graph, m: usize) -> Linear {
+    let z = (0..m)
+        .map(|p| {
+            g.input(Input::Pos {
+                particle: p / 3,
+                axis: p % 3,
+            })
+        })
+        .collect();
+    let a = (0..m).map(|p| vec![(p, 1.0)]).collect();
+    Linear { z, a }
+}
+
+/// Whether a position input is reachable from `roots` on a path that does
+/// not pass through a node of `z`.
+fn reaches_positions_around(g: &Graph, roots: &[Id], z: &[Id]) -> bool {
+    let mut seen = HashSet::new();
+    let mut stack: Vec<Id> = roots.to_vec();
+    while let Some(id) = stack.pop() {
+        if z.contains(&id) || !seen.insert(id) {
+            continue;
+        }
+        match g.node(id) {
+            Node::Input(Input::Pos { .. }) => return true,
+            node => stack.extend(node.children()),
+        }
+    }
+    false
+}
+
 /// `Σ_k coefficient_k · ids_k`.
 fn combination(g: &mut Graph, terms: impl IntoIterator<Item = (f64, Id)>) -> Id {
     let mut sum = g.constant(0.0);
@@ -167,7 +198,17 @@ pub fn derive(g: &mut Graph, c: &[Id], n: usize, time: bool) -> Derived {
         dcdot_dx: vec![],
     };
     for &ck in c {
-        let Linear { z, a } = linear_layer(g, &[ck], m);
+        let mut layer = linear_layer(g, &[ck], m);
+        let mut gz = gradient(g, ck, &layer.z);
+        // The simplifier may write ∂C/∂z through the children of z (for
+        // z = ½ l, z·z becomes ¼ l·l): then ∂C/∂z is not a function of z
+        // alone, its forward derivatives in z miss terms, and the
+        // coordinates themselves are the variables.
+        if reaches_positions_around(g, &gz, &layer.z) {
+            layer = identity_layer(g, m);
+            gz = gradient(g, ck, &layer.z);
+        }
+        let Linear { z, a } = layer;
         let nz = z.len();
         // a_t[p]: the (m, coefficient) pairs of column p of A.
         let mut a_t: Vec<Vec<(usize, f64)>> = vec![vec![]; m];
@@ -177,7 +218,6 @@ pub fn derive(g: &mut Graph, c: &[Id], n: usize, time: bool) -> Derived {
             }
         }
         let leaves: Rc<HashSet<Id>> = Rc::new(z.iter().copied().collect());
-        let gz = gradient(g, ck, &z);
         let jac: Vec<Id> = (0..m)
             .map(|p| combination(g, a_t[p].iter().map(|&(r, coef)| (coef, gz[r]))))
             .collect();

@@ -15,6 +15,8 @@
 //! u = ln a       1/a
 //! u = sin a      cos a                u = cos a     −sin a
 //! u = tan a      1 + u²
+//! u = sinh a     cosh a               u = cosh a    sinh a
+//! u = tanh a     1 − u²
 //! u = asin a     1/√(1 − a²)          u = acos a    −1/√(1 − a²)
 //! u = atan a     1/(1 + a²)
 //! u = atan2(y,x) ∂u/∂y = x/(x²+y²)    ∂u/∂x = −y/(x²+y²)
@@ -86,6 +88,13 @@ pub fn partials(g: &mut Graph, u: Id, wanted: impl Fn(Id) -> bool) -> Vec<(Id, I
             let one = g.constant(1.0);
             let sq = g.mul(u, u);
             g.add(one, sq)
+        }),
+        Node::Sinh(a) => push(g, a, &|g| g.cosh(a)),
+        Node::Cosh(a) => push(g, a, &|g| g.sinh(a)),
+        Node::Tanh(a) => push(g, a, &|g| {
+            let one = g.constant(1.0);
+            let sq = g.mul(u, u);
+            g.sub(one, sq)
         }),
         Node::Asin(a) => push(g, a, &|g| inv_sqrt_one_minus_sq(g, a)),
         Node::Acos(a) => push(g, a, &|g| {

@@ -37,8 +37,10 @@ use quote::{format_ident, quote, quote_spanned};
 pub struct Sources {
     /// Names of the position arguments (for readable locals).
     pub positions: Vec<String>,
-    /// Parameter field names.
+    /// Parameter slots' local names.
     pub params: Vec<Ident>,
+    /// How each parameter slot is read (`self.r`, `self.anchor.x`).
+    pub param_access: Vec<TokenStream>,
     /// Whether velocities are available (`v` is an argument).
     pub velocities: bool,
     /// The runtime's fused multiply-add helpers (`krate::constraint::fma`).
@@ -240,9 +242,9 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
                 continue;
             }
             Node::Input(Input::Param(k)) => {
-                let field = &src.params[*k];
-                let id = format_ident!("p_{}", field, span = Span::mixed_site());
-                lets.push(quote!(let #id: f64 = self.#field;));
+                let id = format_ident!("p_{}", src.params[*k], span = Span::mixed_site());
+                let access = &src.param_access[*k];
+                lets.push(quote!(let #id: f64 = #access;));
                 names[i] = Some(quote!(#id));
                 defined[i] = Some(lets.len() - 1);
                 continue;
@@ -341,6 +343,9 @@ pub fn emit_with(g: &Graph, roots: &[Id], src: &Sources, every: bool) -> Program
             Node::Sin(a) => method(o(a), "sin", None),
             Node::Cos(a) => method(o(a), "cos", None),
             Node::Tan(a) => method(o(a), "tan", None),
+            Node::Sinh(a) => method(o(a), "sinh", None),
+            Node::Cosh(a) => method(o(a), "cosh", None),
+            Node::Tanh(a) => method(o(a), "tanh", None),
             Node::Asin(a) => method(o(a), "asin", None),
             Node::Acos(a) => method(o(a), "acos", None),
             Node::Atan(a) => method(o(a), "atan", None),
@@ -390,6 +395,7 @@ mod tests {
         Sources {
             positions: vec!["a".into(), "b".into(), "c".into()],
             params: Vec::new(),
+            param_access: Vec::new(),
             velocities: false,
             fma: quote!(fma),
             math: quote!(math),

@@ -1,39 +1,47 @@
 //! Expansion of `#[constraint]`: the original function, and beside it the
 //! struct, its `Constraint` implementation and its `.spring(ks, kd)`.
 //!
-//! For `fn distance(a: Vec3, b: Vec3, r: f64) -> f64` the output is
+//! For `fn distance(a: Vec3, b: Vec3, #[rest] r: f64) -> f64` the output is
 //!
 //! ```text
-//! fn distance(…) -> f64 { … }                       unchanged (minus #[time] markers)
-//! pub struct Distance { pub particles: [usize; 2], pub r: f64 }
+//! fn distance(…) -> f64 { … }          the function, minus the argument markers (`.dot(v)` → `.dot(&v)`)
+//! mod __phasespace_distance {          the struct alone, in a module of its own
+//!     pub struct Distance { pub particles: [usize; 2], pub r: f64 }
+//! }
+//! pub use __phasespace_distance::*;    … re-exported by a glob, which an item of the same name shadows
+//! const _: fn() = …;                   … so this check sees a clash: one error, at the attribute
 //! impl Distance {
+//!     pub fn new(particles, r) -> Self
+//!     pub fn at_rest(particles, positions: &[Vec3]) -> Result<Self, SimError>   (with a #[rest])
 //!     pub fn spring(self, ks, kd) -> EnergyForce<Self, 2, 1>
-//!     pub fn value_gradient(&self, x, t) -> (C, J)                (no Ċ: benchmarks, solvers)
-//!     pub fn value_gradient_hessian(&self, x, t) -> (C, J, H)
-//!     pub fn value_gradient_into(&self, x, t, &mut (C, J))      (the same, into a caller's buffer)
-//!     pub fn value_gradient_hessian_into(&self, x, t, &mut (C, J, H))
 //! }
 //! impl Constraint<2, 1> for Distance { value, eval (C, J, Ċ), eval_second (+ H, ∂Ċ/∂x),
 //!                                      parameter, eval_lanes (eval on L: Lanes, lanes.rs) }
+//! impl Gradients<2, 1> for Distance {  value_gradient (C, J), value_gradient_hessian (C, J, H),
+//!                                      and their `_into` forms }
+//! impl ConstraintType for Distance {   kind() }
 //! ```
 //!
 //! When the input has errors, the errors are emitted together with a stub
-//! of the same shape (as thiserror's fallback), so that uses of `Distance`
-//! elsewhere do not add a cascade of unrelated errors.
+//! of the same shape (as thiserror's fallback) and the function with its
+//! body replaced by `unimplemented!()`, so that neither uses of `Distance`
+//! elsewhere nor rustc's own reading of the body add errors to the macro's.
 
 use crate::attr::{self, Args};
 use crate::ctxt::Ctxt;
 use crate::derive::{derive, Derived};
+use crate::diff;
 use crate::dump;
 use crate::emit::{emit, emit_with, Program, Sources};
 use crate::factor;
 use crate::force;
+use crate::ir::Input;
 use crate::ir::{Graph, Id, Node};
 use crate::lanes::{emit_lanes, LaneProgram, Schedule};
 use crate::parse;
 use crate::reassoc;
-use crate::signature::{self, Output, Signature};
-use proc_macro2::{Span, TokenStream};
+use crate::signature::{self, Field, Output, Rest, Signature};
+use proc_macro2::{Span, TokenStream, TokenTree};
 use quote::{quote, quote_spanned};
 use syn::{Ident, ItemFn};
 
@@ -54,12 +62,20 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
     };
     let sig = signature::parse(&cx, &item);
     let mut g = Graph::new();
-    let c = parse::lower(&cx, &mut g, &sig, &item.block);
-    let mut original = strip_time_markers(item.clone());
+    let lowered = parse::lower_with_helpers(&cx, &mut g, &sig, &item.block, &args.helpers);
+    if let Some(helper) = lowered.pending.first() {
+        return ask_helper(&args, helper, &input);
+    }
+    let c = lowered.c;
+    let slope = match (&c, &sig.rest) {
+        (Some(c), Some(rest)) if !cx.has_errors() => check_rest(&cx, &mut g, c, rest),
+        _ => None,
+    };
+    let mut original = strip_markers(item.clone());
     // The function stays callable, but a user who only uses its struct
     // should not be told it is never used.
     original.attrs.push(syn::parse_quote!(#[allow(dead_code)]));
-    let shape = Shape::new(&item, &sig);
+    let shape = Shape::new(&args, &item, &sig, slope);
     match (cx.check(), c) {
         (Ok(()), Some(c)) => {
             let derived = derive(&mut g, &c, sig.positions.len(), sig.time.is_some());
@@ -78,25 +94,143 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
                 (&mirrors, &force),
                 &value,
             );
+            original.block = Box::new(borrow_vector_arguments(&original.block));
             quote!(#original #generated)
         }
         (result, _) => {
             let errors = result.err().map(|e| e.into_compile_error());
             let stub = fallback(&args, &shape);
+            // The body is the macro's to report on: rustc reading it too
+            // would repeat each error in its own words (a nalgebra trait
+            // dump for `a * b`).
+            let msg = format!(
+                "`{}` did not compile: see the errors of #[constraint]",
+                sig.name
+            );
+            original.block = Box::new(syn::parse_quote!({ ::core::unimplemented!(#msg) }));
+            original
+                .attrs
+                .push(syn::parse_quote!(#[allow(unused_variables, unreachable_code)]));
             quote!(#original #errors #stub)
         }
     }
 }
 
-/// The original function, with the `#[time]` markers (which only this
-/// macro understands) removed.
-fn strip_time_markers(mut item: ItemFn) -> ItemFn {
+/// The expansion that asks the helper called as `path` for its body: the
+/// helper's macro (`path!`, defined by `#[constraint::helper]` beside the
+/// function, see `helper.rs`) expands to this item again under
+/// `#[constraint(<args>, __helper("path", { <its fn> }))]`, and expansion
+/// goes on from there with one helper more (the errors of the body are
+/// reported once every helper is at hand).
+fn ask_helper(args: &Args, path: &syn::Path, item: &TokenStream) -> TokenStream {
+    let krate = &args.krate;
+    let key = parse::path_key(path);
+    let given = &args.tokens;
+    let sep = (!given.is_empty()).then(|| quote!(,));
+    let span = path
+        .segments
+        .last()
+        .map_or_else(Span::call_site, |s| s.ident.span());
+    let mac = quote_spanned!(span=> #path!);
+    quote! {
+        #mac { [#krate::constraint::__constraint] [#given #sep] #key #item }
+    }
+}
+
+/// The rule of `#[rest]`: `C` is scalar and depends on the rest parameter
+/// `p` as `g(x) + s·p` with a nonzero constant `s = ∂C/∂p` (the symbolic
+/// derivative, simplified, is a constant), and `p` does not appear in the
+/// comparison of an `if` (so that `C` at `p = 0` takes the same branches as
+/// at the rest value). Returns `s`.
+fn check_rest(cx: &Ctxt, g: &mut Graph, c: &[Id], rest: &Rest) -> Option<f64> {
+    let name = &rest.ident;
+    if c.len() != 1 {
+        cx.error_spanned_by(
+            &rest.attr,
+            format!("`#[rest]` needs a scalar C (`-> f64`): one parameter `{name}` cannot be the rest value of a vector"),
+        );
+        return None;
+    }
+    let p = g.input(Input::Param(rest.slot));
+    let ds = diff::gradient(g, c[0], &[p])[0];
+    let slope = g.as_const(ds).filter(|s| *s != 0.0 && s.is_finite());
+    let Some(slope) = slope else {
+        let why = if g.is_zero(ds) {
+            format!("C does not depend on `{name}`")
+        } else {
+            format!("∂C/∂{name} is not a constant")
+        };
+        cx.error_spanned_by(
+            &rest.attr,
+            format!("`#[rest]` marks the parameter `{name}` that C depends on as `… − {name}` (∂C/∂{name} a nonzero constant), so that `at_rest` can solve C = 0 for it; here {why}"),
+        );
+        return None;
+    };
+    let mut depends = vec![false; g.nodes().len()];
+    let mut in_condition = false;
+    let live = g.live(c);
+    for i in 0..g.nodes().len() {
+        let node = &g.nodes()[i];
+        depends[i] = i == p.index() || node.children().iter().any(|k| depends[k.index()]);
+        if let Node::Select(_, ids) = node {
+            in_condition |= live[i] && (depends[ids[0].index()] || depends[ids[1].index()]);
+        }
+    }
+    if in_condition {
+        cx.error_spanned_by(
+            &rest.attr,
+            format!("the rest parameter `{name}` appears in the condition of an `if`: `at_rest` solves C = 0 for it from C at `{name} = 0`, which must take the same branch"),
+        );
+        return None;
+    }
+    Some(slope)
+}
+
+/// The original function, with the argument markers (`#[time]`,
+/// `#[param]`, `#[rest]`, which only this macro understands) removed.
+fn strip_markers(mut item: ItemFn) -> ItemFn {
     for arg in item.sig.inputs.iter_mut() {
         if let syn::FnArg::Typed(pt) = arg {
-            pt.attrs.retain(|a| !attr::is_time(a));
+            pt.attrs.retain(|a| !attr::is_marker(a));
         }
     }
     item
+}
+
+/// The body with the argument of every `.dot(v)` and `.cross(v)` that is
+/// not a reference written `.dot(&(v))`, as nalgebra takes it: the macro
+/// accepts both forms, and so must the function.
+pub fn borrow_vector_arguments(block: &syn::Block) -> syn::Block {
+    fn walk(tokens: TokenStream) -> TokenStream {
+        let tts: Vec<TokenTree> = tokens.into_iter().collect();
+        let mut out = Vec::with_capacity(tts.len());
+        for (i, tt) in tts.iter().enumerate() {
+            let tt = match tt {
+                TokenTree::Group(grp) => {
+                    let inner = walk(grp.stream());
+                    let method = i >= 2
+                        && grp.delimiter() == proc_macro2::Delimiter::Parenthesis
+                        && matches!(&tts[i - 1], TokenTree::Ident(m) if m == "dot" || m == "cross")
+                        && matches!(&tts[i - 2], TokenTree::Punct(p) if p.as_char() == '.');
+                    let borrowed = matches!(inner.clone().into_iter().next(), Some(TokenTree::Punct(p)) if p.as_char() == '&');
+                    let inner = if method && !borrowed && !inner.is_empty() {
+                        let span = grp.span();
+                        quote_spanned!(span=> &(#inner))
+                    } else {
+                        inner
+                    };
+                    let mut new = proc_macro2::Group::new(grp.delimiter(), inner);
+                    new.set_span(grp.span());
+                    TokenTree::Group(new)
+                }
+                other => other.clone(),
+            };
+            out.push(tt);
+        }
+        out.into_iter().collect()
+    }
+    let tokens = walk(quote!(#block));
+    syn::parse2(tokens).unwrap_or_else(|_| block.clone())
 }
 
 /// What the struct looks like, known even when the body has errors.
@@ -107,16 +241,21 @@ struct Shape {
     docs: Vec<syn::Attribute>,
     n: usize,
     d: usize,
-    params: Vec<Ident>,
+    fields: Vec<Field>,
+    slots: Vec<String>,
+    access: Vec<TokenStream>,
     positions: Vec<Ident>,
-    time: bool,
+    time: Option<Ident>,
+    rest: Option<(Rest, f64)>,
 }
 
 impl Shape {
-    fn new(item: &ItemFn, sig: &Signature) -> Shape {
+    fn new(args: &Args, item: &ItemFn, sig: &Signature, slope: Option<f64>) -> Shape {
         Shape {
             fn_name: sig.name.clone(),
-            name: Ident::new(&upper_camel(&sig.name.to_string()), sig.name.span()),
+            name: args.name.clone().unwrap_or_else(|| {
+                Ident::new(&upper_camel(&sig.name.to_string()), sig.name.span())
+            }),
             vis: item.vis.clone(),
             docs: item
                 .attrs
@@ -126,13 +265,29 @@ impl Shape {
                 .collect(),
             n: sig.positions.len(),
             d: sig.output.map_or(1, Output::dim),
-            params: sig.params.clone(),
+            fields: sig.fields.clone(),
+            slots: sig.slot_names.clone(),
+            access: sig.param_access.clone(),
             positions: sig.positions.clone(),
-            time: sig.time.is_some(),
+            time: sig.time.clone(),
+            rest: sig.rest.clone().map(|r| (r, slope.unwrap_or(-1.0))),
         }
     }
 
-    /// The struct definition and `spring`.
+    /// The hidden module holding the struct.
+    fn module(&self) -> Ident {
+        Ident::new(&format!("__phasespace_{}", self.fn_name), Span::call_site())
+    }
+
+    /// The struct by the path that does not depend on what else the
+    /// user's module defines.
+    fn path(&self) -> TokenStream {
+        let (m, name) = (self.module(), &self.name);
+        quote!(#m::#name)
+    }
+
+    /// The struct definition (in its module, re-exported), the check for a
+    /// clash of its name, and the inherent `new`, `at_rest` and `spring`.
     fn definition(&self, krate: &syn::Path) -> TokenStream {
         let Shape {
             fn_name,
@@ -141,7 +296,7 @@ impl Shape {
             docs,
             n,
             d,
-            params,
+            fields,
             positions,
             ..
         } = self;
@@ -153,38 +308,213 @@ impl Shape {
         let note = format!(
             "Generated by `#[constraint]` from the behaviour function `{fn_name}`: holds the \
              particles [{list}] and the parameters; implements `Constraint<{n}, {d}>` \
-             (`C`, its Jacobian, `Ċ` and second derivatives as straight-line code) and \
-             becomes a damped energy force with [`spring`](Self::spring)."
+             (`C`, its Jacobian, `Ċ` and second derivatives as straight-line code), \
+             `Gradients<{n}, {d}>` and `ConstraintType`, and becomes a damped energy force \
+             with [`spring`](Self::spring)."
         );
         let particles_doc =
             format!("The particle indices bound to the arguments [{list}], in that order.");
-        let fields = params.iter().map(|p| {
+        let ty = |f: &Field| {
+            if f.vector {
+                quote!(#krate::Vec3)
+            } else {
+                quote!(f64)
+            }
+        };
+        let struct_fields = fields.iter().map(|f| {
+            let (p, t) = (&f.ident, ty(f));
             let doc = format!("The parameter `{p}` of `{fn_name}`.");
-            quote!(#[doc = #doc] pub #p: f64,)
+            quote!(#[doc = #doc] pub #p: #t,)
         });
         let sep = if docs.is_empty() {
             None
         } else {
             Some(quote!(#[doc = ""]))
         };
+        let module = self.module();
+        let inner = inner_visibility(vis);
+        let path = self.path();
+        let clash = format!(
+            "`#[constraint]` on `fn {fn_name}` generates a struct named `{name}`, and this module already defines another item `{name}`"
+        );
+        let label = format!("`{name}` is generated here");
+        let help = format!(
+            "rename the other item, or give the generated struct another name with `#[constraint(name = \"{name}Constraint\")]`"
+        );
+        let at = Span::call_site();
+        let checked = Ident::new(&name.to_string(), at);
+        let new_args = fields.iter().map(|f| {
+            let (p, t) = (&f.ident, ty(f));
+            quote!(#p: #t)
+        });
+        let new_fields = fields.iter().map(|f| &f.ident);
+        let new_doc = format!(
+            "The constraint over `particles` (bound to [{list}]) with the parameters in the function's order."
+        );
+        let at_rest = self.at_rest(krate);
         quote! {
-            #(#docs)*
-            #sep
-            #[doc = #note]
-            #[derive(Clone, Copy, Debug, PartialEq)]
-            #vis struct #name {
-                #[doc = #particles_doc]
-                pub particles: [usize; #n],
-                #(#fields)*
-            }
+            #[doc(hidden)]
+            mod #module {
+                #[allow(unused_imports)]
+                use super::*;
 
-            impl #name {
+                #(#docs)*
+                #sep
+                #[doc = #note]
+                #[derive(Clone, Copy, Debug, PartialEq)]
+                #inner struct #name {
+                    #[doc = #particles_doc]
+                    pub particles: [usize; #n],
+                    #(#struct_fields)*
+                }
+            }
+            #[allow(unused_imports)]
+            #vis use #module::*;
+
+            // Beside an item of the user's called `#name`, the glob above is
+            // shadowed and `#checked` below is that item: one error, here.
+            const _: fn() = {
+                #[diagnostic::on_unimplemented(message = #clash, label = #label, note = #help)]
+                trait Generated {}
+                impl Generated for #path {}
+                fn generated<T: Generated>() {}
+                generated::<#checked>
+            };
+
+            impl #path {
+                #[doc = #new_doc]
+                // One argument per parameter of the behaviour function.
+                #[allow(clippy::too_many_arguments)]
+                pub fn new(particles: [usize; #n], #(#new_args),*) -> Self {
+                    Self { particles, #(#new_fields),* }
+                }
+
+                #at_rest
+
                 /// The damped energy force of this behaviour function
                 /// (reference eq. 2): `fᵢ = (−ks C − kd Ċ) ∂C/∂xᵢ`, with stiffness
                 /// `ks` and damping `kd`.
                 pub fn spring(self, ks: f64, kd: f64) -> #krate::EnergyForce<Self, #n, #d> {
                     #krate::EnergyForce::new(self, ks, kd)
                 }
+            }
+        }
+    }
+
+    /// `at_rest(particles, positions[, t], <the other parameters>)`: the
+    /// rest parameter `p` set to `−C(x; p = 0)/s` (`s = ∂C/∂p`), which is
+    /// `C = 0` at `x`, since `C = g(x) + s·p`.
+    fn at_rest(&self, krate: &syn::Path) -> Option<TokenStream> {
+        let (rest, slope) = self.rest.as_ref()?;
+        let Shape {
+            fn_name,
+            n,
+            d,
+            fields,
+            time,
+            ..
+        } = self;
+        let positions = Ident::new("positions", Span::mixed_site());
+        let (x, c, r, slot, i) = (
+            Ident::new("x", Span::mixed_site()),
+            Ident::new("c", Span::mixed_site()),
+            Ident::new("rest", Span::mixed_site()),
+            Ident::new("slot", Span::mixed_site()),
+            Ident::new("i", Span::mixed_site()),
+        );
+        let t_arg = time.as_ref().map(|t| quote!(#t: f64,));
+        let t_val = match time {
+            Some(t) => quote!(#t),
+            None => quote!(0.0),
+        };
+        let args = fields.iter().filter(|f| f.ident != rest.ident).map(|f| {
+            let p = &f.ident;
+            if f.vector {
+                quote!(#p: #krate::Vec3)
+            } else {
+                quote!(#p: f64)
+            }
+        });
+        let inits = fields.iter().map(|f| {
+            let p = &f.ident;
+            if f.ident == rest.ident {
+                quote!(#p: 0.0)
+            } else {
+                quote!(#p)
+            }
+        });
+        let rest_name = rest.ident.to_string();
+        let rest_ident = &rest.ident;
+        let slope = emit_literal(*slope);
+        let name_str = fn_name.to_string();
+        let time_doc = time
+            .as_ref()
+            .map(|t| format!(" at time `{t}`"))
+            .unwrap_or_default();
+        let doc = format!(
+            "The constraint over `particles` with the rest parameter `{rest_name}` chosen so that \
+             `C = 0` at `positions[particles[i]]`{time_doc}, and the other parameters as given. \
+             An index past the end of `positions` is a `SimError::ParticleOutOfRange`, a rest \
+             value that is not finite (C not finite there) a `SimError::InvalidParameter`."
+        );
+        Some(quote! {
+            #[doc = #doc]
+            // One argument per parameter of the behaviour function.
+            #[allow(clippy::too_many_arguments)]
+            pub fn at_rest(
+                particles: [usize; #n],
+                #positions: &[#krate::Vec3],
+                #t_arg
+                #(#args),*
+            ) -> ::core::result::Result<Self, #krate::SimError> {
+                let mut #x = [#krate::Vec3::zeros(); #n];
+                for (#slot, &#i) in #x.iter_mut().zip(particles.iter()) {
+                    *#slot = *#positions.get(#i).ok_or(#krate::SimError::ParticleOutOfRange {
+                        owner: #name_str,
+                        index: #i,
+                        len: #positions.len(),
+                    })?;
+                }
+                let mut #c = Self { particles, #(#inits),* };
+                let #r = -<Self as #krate::Constraint<#n, #d>>::value(&#c, &#x, #t_val)[0] / #slope;
+                if !#r.is_finite() {
+                    return ::core::result::Result::Err(#krate::SimError::InvalidParameter {
+                        owner: #name_str,
+                        parameter: #rest_name,
+                        expected: "finite (C is not finite at the given positions)",
+                        value: #r,
+                    });
+                }
+                #c.#rest_ident = #r;
+                ::core::result::Result::Ok(#c)
+            }
+        })
+    }
+}
+
+/// A float literal token.
+fn emit_literal(v: f64) -> TokenStream {
+    crate::emit::literal(v)
+}
+
+/// The visibility, inside the struct's module, that is `vis` outside it.
+fn inner_visibility(vis: &syn::Visibility) -> TokenStream {
+    match vis {
+        syn::Visibility::Public(_) => quote!(pub),
+        syn::Visibility::Inherited => quote!(pub(super)),
+        syn::Visibility::Restricted(r) => {
+            let path = &r.path;
+            let first = path.segments.first().map(|s| s.ident.to_string());
+            match first.as_deref() {
+                Some("crate") if path.segments.len() == 1 => quote!(pub(crate)),
+                Some("self") if path.segments.len() == 1 => quote!(pub(super)),
+                Some("super") if path.segments.len() == 1 => quote!(pub(in super::super)),
+                Some("crate") => quote!(pub(in #path)),
+                Some("self") => {
+                    let rest = path.segments.iter().skip(1);
+                    quote!(pub(in super #(::#rest)*))
+                }
+                _ => quote!(pub(in super::#path)),
             }
         }
     }
@@ -243,20 +573,17 @@ fn generate(
     let krate = &args.krate;
     let definition = shape.definition(krate);
     let Shape {
-        fn_name,
-        name,
-        n,
-        d: dim,
-        params,
-        time,
-        ..
+        fn_name, n, d: dim, ..
     } = shape;
+    let name = &shape.path();
+    let params = &sig.params;
     let x = Ident::new("x", Span::mixed_site());
     let v = Ident::new("v", Span::mixed_site());
     let t = Ident::new("t", Span::mixed_site());
     let src = |velocities| Sources {
         positions: sig.positions.iter().map(|p| p.to_string()).collect(),
         params: params.clone(),
+        param_access: sig.param_access.clone(),
         velocities,
         fma: quote!(#krate::constraint::fma),
         math: quote!(#krate::constraint::math),
@@ -353,10 +680,11 @@ fn generate(
     let lane_cdot = d.cdot.iter().map(|&id| p_lanes.value(id));
     let lane_lets = &p_lanes.lets;
     let param = Ident::new("param", Span::mixed_site());
-    let param_arms = params
+    let param_arms = shape
+        .access
         .iter()
         .enumerate()
-        .map(|(k, p)| quote!(#k => self.#p,));
+        .map(|(k, p)| quote!(#k => #p,));
 
     let lets = |p: &Program| p.lets.clone();
     let (lv, lg, le, lh, ls) = (
@@ -451,12 +779,8 @@ fn generate(
     let n_own = params.len();
 
     let name_str = fn_name.to_string();
-    let param_strs = params.iter().map(|p| p.to_string());
-    let n_params = params.len();
-    let param_fields = params.iter();
-    let param_fields2 = params.iter();
-    let param_index = 0..n_params;
     let arr_n = quote!([#krate::Vec3; #n]);
+    let common = shape.common_items(krate);
 
     let dumped = args.dump.as_ref().map(|target| {
         let of = |p: &Program| (p.ops, p.lets.clone());
@@ -496,51 +820,40 @@ fn generate(
     let imp = quote_spanned! {span=>
         // Generated straight-line code: names are derived from nodes, and a
         // `let` may be read once; the style lints do not apply.
-        // `dead_code`: a user who only makes the struct a force never calls
-        // these helpers.
-        #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens, non_snake_case, dead_code)]
-        impl #name {
-            /// `C` and its Jacobian blocks `J[k][i] = ∂C_k/∂x_i`, without `Ċ`.
+        #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens, non_snake_case)]
+        impl #krate::constraint::Gradients<#n, #dim> for #name {
             #[inline]
-            pub fn value_gradient(&self, #x: &#arr_n, #t: f64) -> ([f64; #dim], [[#krate::Vec3; #n]; #dim]) {
+            fn value_gradient(&self, #x: &#arr_n, #t: f64) -> #krate::constraint::ValueGradient<#n, #dim> {
                 #(#lg)*
                 (#c_g, #j_g)
             }
 
-            /// `C`, `J` and the second derivatives
-            /// `H[k][i][j][(a, b)] = ∂²C_k/∂x_{i,a}∂x_{j,b}` (each symmetric pair computed once).
             #[inline]
-            pub fn value_gradient_hessian(
+            fn value_gradient_hessian(
                 &self,
                 #x: &#arr_n,
                 #t: f64,
-            ) -> ([f64; #dim], [[#krate::Vec3; #n]; #dim], [[[#krate::Matrix3<f64>; #n]; #n]; #dim]) {
+            ) -> #krate::constraint::ValueGradientHessian<#n, #dim> {
                 #(#lh)*
                 (#c_h, #j_h, #h_h)
             }
 
-            /// [`value_gradient`](Self::value_gradient) written into `out`
-            /// (a caller's buffer, for example a slot of an output array),
-            /// without a copy of the result.
             #[inline]
-            pub fn value_gradient_into(
+            fn value_gradient_into(
                 &self,
                 #x: &#arr_n,
                 #t: f64,
-                #out: &mut ([f64; #dim], [[#krate::Vec3; #n]; #dim]),
+                #out: &mut #krate::constraint::ValueGradient<#n, #dim>,
             ) {
                 #(#lg_into)*
             }
 
-            /// [`value_gradient_hessian`](Self::value_gradient_hessian)
-            /// written into `out` (a caller's buffer, for example a slot of
-            /// an output array), without a copy of the result.
             #[inline]
-            pub fn value_gradient_hessian_into(
+            fn value_gradient_hessian_into(
                 &self,
                 #x: &#arr_n,
                 #t: f64,
-                #out: &mut ([f64; #dim], [[#krate::Vec3; #n]; #dim], [[[#krate::Matrix3<f64>; #n]; #n]; #dim]),
+                #out: &mut #krate::constraint::ValueGradientHessian<#n, #dim>,
             ) {
                 #(#lh_into)*
             }
@@ -548,29 +861,8 @@ fn generate(
 
         #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens, non_snake_case, unused_comparisons)]
         impl #krate::Constraint<#n, #dim> for #name {
-            const NAME: &'static str = #name_str;
-            const PARAMETERS: &'static [&'static str] = &[#(#param_strs),*];
-            const TIME_DEPENDENT: bool = #time;
+            #common
             const MIRRORS: [::core::option::Option<usize>; #n] = [#(#mirrors),*];
-
-            #[inline]
-            fn particles(&self) -> [usize; #n] {
-                self.particles
-            }
-
-            fn parameters(&self) -> ::std::vec::Vec<f64> {
-                ::std::vec![#(self.#param_fields),*]
-            }
-
-            fn from_parts(particles: [usize; #n], parameters: &[f64]) -> ::core::option::Option<Self> {
-                if parameters.len() != #n_params {
-                    return ::core::option::Option::None;
-                }
-                ::core::option::Option::Some(Self {
-                    particles,
-                    #(#param_fields2: parameters[#param_index],)*
-                })
-            }
 
             #[inline]
             fn value(&self, #x: &#arr_n, #t: f64) -> [f64; #dim] {
@@ -644,48 +936,121 @@ fn generate(
             }
         }
     };
-    quote!(#definition #imp #dump_error)
+    let kind = quote! {
+        impl #krate::constraint::ConstraintType for #name {
+            fn kind() -> #krate::constraint::ConstraintKind {
+                #krate::constraint::ConstraintKind::of::<Self, #n, #dim>()
+            }
+        }
+    };
+    quote!(#definition #imp #kind #dump_error)
 }
 
 /// A stub with the shape of the real expansion, emitted beside the errors.
 fn fallback(args: &Args, shape: &Shape) -> TokenStream {
     let krate = &args.krate;
     let definition = shape.definition(krate);
-    let Shape {
-        fn_name,
-        name,
-        n,
-        d,
-        time,
-        ..
-    } = shape;
-    let name_str = fn_name.to_string();
-    let params = shape.params.iter().map(|p| p.to_string());
-    let msg = format!("#[constraint] `{name_str}` did not compile: see the errors above");
+    let Shape { fn_name, n, d, .. } = shape;
+    let name = shape.path();
+    let common = shape.common_items(krate);
+    let msg = format!("#[constraint] `{fn_name}` did not compile: see the errors above");
+    let arr_n = quote!([#krate::Vec3; #n]);
     quote! {
         #definition
 
         #[allow(unused_variables)]
         impl #krate::Constraint<#n, #d> for #name {
-            const NAME: &'static str = #name_str;
-            const PARAMETERS: &'static [&'static str] = &[#(#params),*];
-            const TIME_DEPENDENT: bool = #time;
-            fn particles(&self) -> [usize; #n] { self.particles }
-            fn parameters(&self) -> ::std::vec::Vec<f64> { ::core::unimplemented!(#msg) }
-            fn from_parts(particles: [usize; #n], parameters: &[f64]) -> ::core::option::Option<Self> {
-                ::core::unimplemented!(#msg)
-            }
-            fn value(&self, x: &[#krate::Vec3; #n], t: f64) -> [f64; #d] { ::core::unimplemented!(#msg) }
-            fn eval(&self, x: &[#krate::Vec3; #n], v: &[#krate::Vec3; #n], t: f64) -> #krate::ConstraintEval<#n, #d> {
+            #common
+            fn value(&self, x: &#arr_n, t: f64) -> [f64; #d] { ::core::unimplemented!(#msg) }
+            fn eval(&self, x: &#arr_n, v: &#arr_n, t: f64) -> #krate::ConstraintEval<#n, #d> {
                 ::core::unimplemented!(#msg)
             }
             fn eval_second(
                 &self,
-                x: &[#krate::Vec3; #n],
-                v: &[#krate::Vec3; #n],
+                x: &#arr_n,
+                v: &#arr_n,
                 t: f64,
             ) -> (#krate::ConstraintEval<#n, #d>, #krate::ConstraintSecond<#n, #d>) {
                 ::core::unimplemented!(#msg)
+            }
+        }
+
+        #[allow(unused_variables)]
+        impl #krate::constraint::Gradients<#n, #d> for #name {
+            fn value_gradient(&self, x: &#arr_n, t: f64) -> #krate::constraint::ValueGradient<#n, #d> {
+                ::core::unimplemented!(#msg)
+            }
+            fn value_gradient_hessian(&self, x: &#arr_n, t: f64) -> #krate::constraint::ValueGradientHessian<#n, #d> {
+                ::core::unimplemented!(#msg)
+            }
+        }
+
+        impl #krate::constraint::ConstraintType for #name {
+            fn kind() -> #krate::constraint::ConstraintKind {
+                #krate::constraint::ConstraintKind::of::<Self, #n, #d>()
+            }
+        }
+    }
+}
+
+impl Shape {
+    /// The items of the `Constraint` implementation that depend only on
+    /// the signature: the constants, `particles`, `parameters`, `from_parts`.
+    fn common_items(&self, krate: &syn::Path) -> TokenStream {
+        let Shape {
+            fn_name,
+            n,
+            fields,
+            slots,
+            time,
+            rest,
+            ..
+        } = self;
+        let name_str = fn_name.to_string();
+        let time = time.is_some();
+        let n_slots = slots.len();
+        let access = &self.access;
+        let parameters = Ident::new("parameters", Span::mixed_site());
+        let field_inits = fields.iter().map(|f| {
+            let (p, k) = (&f.ident, f.slot);
+            if f.vector {
+                let (k1, k2) = (k + 1, k + 2);
+                quote!(#p: #krate::Vec3::new(#parameters[#k], #parameters[#k1], #parameters[#k2]),)
+            } else {
+                quote!(#p: #parameters[#k],)
+            }
+        });
+        let rest_items = rest.as_ref().map(|(r, slope)| {
+            let (k, s) = (r.slot, emit_literal(*slope));
+            quote! {
+                const REST: ::core::option::Option<usize> = ::core::option::Option::Some(#k);
+                const REST_SLOPE: f64 = #s;
+            }
+        });
+        let span = fn_name.span();
+        quote_spanned! {span=>
+            const NAME: &'static str = #name_str;
+            const PARAMETERS: &'static [&'static str] = &[#(#slots),*];
+            const TIME_DEPENDENT: bool = #time;
+            #rest_items
+
+            #[inline]
+            fn particles(&self) -> [usize; #n] {
+                self.particles
+            }
+
+            fn parameters(&self) -> ::std::vec::Vec<f64> {
+                ::std::vec![#(#access),*]
+            }
+
+            fn from_parts(particles: [usize; #n], #parameters: &[f64]) -> ::core::option::Option<Self> {
+                if #parameters.len() != #n_slots {
+                    return ::core::option::Option::None;
+                }
+                ::core::option::Option::Some(Self {
+                    particles,
+                    #(#field_inits)*
+                })
             }
         }
     }

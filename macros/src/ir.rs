@@ -121,6 +121,12 @@ pub enum Node {
     Sin(Id),
     Cos(Id),
     Tan(Id),
+    /// `sinh a`.
+    Sinh(Id),
+    /// `cosh a`.
+    Cosh(Id),
+    /// `tanh a`.
+    Tanh(Id),
     Asin(Id),
     Acos(Id),
     Atan(Id),
@@ -147,6 +153,9 @@ impl Node {
             | Node::Sin(a)
             | Node::Cos(a)
             | Node::Tan(a)
+            | Node::Sinh(a)
+            | Node::Cosh(a)
+            | Node::Tanh(a)
             | Node::Asin(a)
             | Node::Acos(a)
             | Node::Atan(a)
@@ -495,6 +504,9 @@ impl Graph {
             Node::Sin(_) => "sin".to_string(),
             Node::Cos(_) => "cos".to_string(),
             Node::Tan(_) => "tan".to_string(),
+            Node::Sinh(_) => "sinh".to_string(),
+            Node::Cosh(_) => "cosh".to_string(),
+            Node::Tanh(_) => "tanh".to_string(),
             Node::Asin(_) => "asin".to_string(),
             Node::Acos(_) => "acos".to_string(),
             Node::Atan(_) => "atan".to_string(),

@@ -85,6 +85,7 @@ mod emit;
 mod expand;
 mod factor;
 mod force;
+mod helper;
 mod ir;
 mod lanes;
 mod parse;
@@ -99,4 +100,12 @@ use proc_macro::TokenStream;
 #[proc_macro_attribute]
 pub fn constraint(args: TokenStream, input: TokenStream) -> TokenStream {
     expand::expand(args.into(), input.into()).into()
+}
+
+/// Mark a function whose body behaviour functions inline at their calls
+/// (`#[constraint::helper] fn sq(x: f64) -> f64 { x * x }`). See the
+/// `constraint` attribute's documentation, section *Helpers*.
+#[proc_macro_attribute]
+pub fn helper(args: TokenStream, input: TokenStream) -> TokenStream {
+    helper::expand(args.into(), input.into()).into()
 }

@@ -46,16 +46,41 @@ pub enum Value {
     Poison,
 }
 
-const SUPPORTED: &str = "supported are `let` bindings, `+ - * /`, unary `-`, float literals, constants, `Vec3::new`, `.x/.y/.z`, `dot cross norm norm_squared normalize`, `sqrt powi powf exp ln sin cos tan asin acos atan atan2 abs min max`, and `if`/`else` on a comparison";
+const SUPPORTED: &str = "supported are `let` bindings, `+ - * /`, unary `-`, float literals, constants, `Vec3::new`, `.x/.y/.z`, `dot cross norm norm_squared normalize`, `sqrt powi powf exp ln sin cos tan sinh cosh tanh asin acos atan atan2 hypot abs min max`, calls of `#[constraint::helper]` functions, and `if`/`else` on comparisons joined by `&&`, `||`, `!`";
 
 const SCALAR_METHODS: &str =
-    "f64: `sqrt exp ln sin cos tan asin acos atan abs` (no argument), `powi(<integer literal>)`, `powf atan2 min max` (one f64)";
+    "f64: `sqrt exp ln sin cos tan sinh cosh tanh asin acos atan abs` (no argument), `powi(<integer literal>)`, `powf atan2 hypot min max` (one f64)";
 const VECTOR_METHODS: &str =
     "Vec3: `norm norm_squared normalize` (no argument), `dot(&v) cross(&v)` (one Vec3), fields `.x .y .z`";
 
 /// Lower the body of `item` to the components of `C` (1 or 3 ids), or
 /// `None` when an error was reported.
+#[cfg(test)]
 pub fn lower(cx: &Ctxt, g: &mut Graph, sig: &Signature, body: &Block) -> Option<Vec<Id>> {
+    lower_with_helpers(cx, g, sig, body, &Helpers::new()).c
+}
+
+/// The helpers' bodies the lowering can inline, by the path of the call
+/// as written (`sq`, `geometry::sq`).
+pub type Helpers = HashMap<String, syn::ItemFn>;
+
+/// The result of lowering a body.
+pub struct Lowered {
+    /// The components of `C`, or `None` when an error was reported.
+    pub c: Option<Vec<Id>>,
+    /// Calls of functions whose bodies are not among the helpers given:
+    /// helpers to ask for (see `helper.rs`), in the order met.
+    pub pending: Vec<syn::Path>,
+}
+
+/// [`lower`] with the bodies of `helpers` inlined at their calls.
+pub fn lower_with_helpers(
+    cx: &Ctxt,
+    g: &mut Graph,
+    sig: &Signature,
+    body: &Block,
+    helpers: &Helpers,
+) -> Lowered {
     let mut scope = HashMap::new();
     for (ident, kind) in &sig.args {
         let value = match *kind {
@@ -63,6 +88,7 @@ pub fn lower(cx: &Ctxt, g: &mut Graph, sig: &Signature, body: &Block) -> Option<
                 Value::Vector([0, 1, 2].map(|axis| g.input(Input::Pos { particle, axis })))
             }
             ArgKind::Param(k) => Value::Scalar(g.input(Input::Param(k))),
+            ArgKind::VecParam(k) => Value::Vector([0, 1, 2].map(|a| g.input(Input::Param(k + a)))),
             ArgKind::Time => Value::Scalar(g.input(Input::Time)),
         };
         scope.insert(ident.to_string(), value);
@@ -70,29 +96,62 @@ pub fn lower(cx: &Ctxt, g: &mut Graph, sig: &Signature, body: &Block) -> Option<
     for ident in &sig.rejected {
         scope.insert(ident.to_string(), Value::Poison);
     }
+    let mut pending = Vec::new();
     // Without a valid return type the body cannot be checked against it:
     // report the signature alone.
-    sig.output?;
+    let Some(output) = sig.output else {
+        return Lowered { c: None, pending };
+    };
+    let (value, tail) = lower_block(cx, g, scope, body, helpers, &mut pending);
+    let c = returned(cx, value, output, tail);
+    Lowered { c, pending }
+}
+
+/// Lower `body` in `scope` (the arguments), collecting pending helper
+/// calls; the value and the tokens of its final expression.
+pub fn lower_block(
+    cx: &Ctxt,
+    g: &mut Graph,
+    scope: HashMap<String, Value>,
+    body: &Block,
+    helpers: &Helpers,
+    pending: &mut Vec<syn::Path>,
+) -> (Value, proc_macro2::TokenStream) {
     let mut l = Lowering {
         g,
         cx,
         scopes: vec![scope],
+        helpers,
+        pending: std::mem::take(pending),
+        inlining: Vec::new(),
     };
     let value = l.block(body);
-    match (value, sig.output?) {
+    *pending = l.pending;
+    (value, tail_of(body))
+}
+
+/// The components of a value of the declared `output` shape, or `None`
+/// (with an error on `tail`, the final expression, when the shapes differ).
+pub fn returned(
+    cx: &Ctxt,
+    value: Value,
+    output: Output,
+    tail: proc_macro2::TokenStream,
+) -> Option<Vec<Id>> {
+    match (value, output) {
         (Value::Scalar(id), Output::Scalar) => Some(vec![id]),
         (Value::Vector(ids), Output::Vector) => Some(ids.to_vec()),
         (Value::Poison, _) => None,
         (Value::Vector(_), Output::Scalar) => {
             cx.error_spanned_by(
-                tail_of(body),
+                tail,
                 "this is a Vec3 but the function returns f64: return a scalar, or declare `-> Vec3` for a vector C",
             );
             None
         }
         (Value::Scalar(_), Output::Vector) => {
             cx.error_spanned_by(
-                tail_of(body),
+                tail,
                 "this is an f64 but the function returns Vec3: return a vector, or declare `-> f64`",
             );
             None
@@ -111,6 +170,11 @@ struct Lowering<'a> {
     g: &'a mut Graph,
     cx: &'a Ctxt,
     scopes: Vec<HashMap<String, Value>>,
+    helpers: &'a Helpers,
+    pending: Vec<syn::Path>,
+    /// The helpers being inlined, innermost last (a call of one of them
+    /// is a recursion).
+    inlining: Vec<String>,
 }
 
 impl Lowering<'_> {
@@ -511,10 +575,11 @@ impl Lowering<'_> {
         args: &[Value],
         span: &dyn ToTokens,
     ) -> Value {
-        const UNARY: [&str; 10] = [
-            "sqrt", "exp", "ln", "sin", "cos", "tan", "asin", "acos", "atan", "abs",
+        const UNARY: [&str; 13] = [
+            "sqrt", "exp", "ln", "sin", "cos", "tan", "sinh", "cosh", "tanh", "asin", "acos",
+            "atan", "abs",
         ];
-        const BINARY: [&str; 4] = ["powf", "atan2", "min", "max"];
+        const BINARY: [&str; 5] = ["powf", "atan2", "hypot", "min", "max"];
         const VEC0: [&str; 3] = ["norm", "norm_squared", "normalize"];
         const VEC1: [&str; 2] = ["dot", "cross"];
         let (expected, wants) = if UNARY.contains(&name) {
@@ -548,6 +613,9 @@ impl Lowering<'_> {
                 "sin" => g.sin(a),
                 "cos" => g.cos(a),
                 "tan" => g.tan(a),
+                "sinh" => g.sinh(a),
+                "cosh" => g.cosh(a),
+                "tanh" => g.tanh(a),
                 "asin" => g.asin(a),
                 "acos" => g.acos(a),
                 "atan" => g.atan(a),
@@ -557,6 +625,12 @@ impl Lowering<'_> {
             (Value::Scalar(a), [Value::Scalar(b)]) if wants == "f64" => Value::Scalar(match name {
                 "powf" => g.powf(a, *b),
                 "atan2" => g.atan2(a, *b),
+                "hypot" => {
+                    let aa = g.mul(a, a);
+                    let bb = g.mul(*b, *b);
+                    let s = g.add(aa, bb);
+                    g.sqrt(s)
+                }
                 "min" => g.min(a, *b),
                 "max" => g.max(a, *b),
                 _ => unreachable!("listed in BINARY"),
@@ -651,16 +725,99 @@ impl Lowering<'_> {
                 }
                 Value::Poison
             }
-            _ => {
-                self.cx.error_spanned_by(
-                    &c.func,
-                    format!(
-                        "unknown function `{}`: supported calls are `Vec3::new(x, y, z)`, `Vec3::zeros()` and the f64 intrinsics as methods (`x.sqrt()`) or as `f64::sqrt(x)`",
-                        p.path.to_token_stream().to_string().replace(' ', "")
-                    ),
-                );
-                Value::Poison
+            _ => self.helper_call(c, p),
+        }
+    }
+
+    /// A call of a function of the user's: a helper (`#[constraint::helper]`),
+    /// whose body is inlined with its arguments bound to the call's values,
+    /// in a scope of its own. Without the body at hand, the call is
+    /// recorded as pending (the expansion asks the helper for its body and
+    /// lowers again).
+    fn helper_call(&mut self, c: &syn::ExprCall, p: &syn::ExprPath) -> Value {
+        let key = path_key(&p.path);
+        let args = self.args(c.args.iter().cloned(), false);
+        let Some(helper) = self.helpers.get(&key) else {
+            if !self.pending.iter().any(|q| path_key(q) == key) {
+                self.pending.push(p.path.clone());
             }
+            return Value::Poison;
+        };
+        if self.inlining.contains(&key) {
+            self.cx.error_spanned_by(
+                &c.func,
+                format!("the helper `{key}` calls itself: a helper is straight-line code, without recursion"),
+            );
+            return Value::Poison;
+        }
+        let helper = helper.clone();
+        let params: Vec<&syn::PatType> = helper
+            .sig
+            .inputs
+            .iter()
+            .filter_map(|a| match a {
+                syn::FnArg::Typed(pt) => Some(pt),
+                syn::FnArg::Receiver(_) => None,
+            })
+            .collect();
+        if params.len() != c.args.len() {
+            let s = if params.len() == 1 { "" } else { "s" };
+            self.cx.error_spanned_by(
+                c,
+                format!(
+                    "the helper `{key}` takes {} argument{s}, found {}",
+                    params.len(),
+                    c.args.len()
+                ),
+            );
+            return Value::Poison;
+        }
+        let mut scope = HashMap::new();
+        let mut poisoned = false;
+        for ((pt, value), expr) in params.iter().zip(&args).zip(&c.args) {
+            let Pat::Ident(pi) = &*pt.pat else {
+                return Value::Poison;
+            };
+            let want_vec = signature::is_vec3(&pt.ty);
+            match value {
+                Value::Scalar(_) if signature::is_f64(&pt.ty) => {}
+                Value::Vector(_) if want_vec => {}
+                Value::Poison => poisoned = true,
+                _ => {
+                    let (want, found) = if want_vec {
+                        ("Vec3", "f64")
+                    } else {
+                        ("f64", "Vec3")
+                    };
+                    self.cx.error_spanned_by(
+                        expr,
+                        format!(
+                            "the helper `{key}` takes a {want} as `{}`, but this is a {found}",
+                            pi.ident
+                        ),
+                    );
+                    poisoned = true;
+                }
+            }
+            scope.insert(pi.ident.to_string(), *value);
+        }
+        if poisoned {
+            return Value::Poison;
+        }
+        self.inlining.push(key.clone());
+        let saved = std::mem::replace(&mut self.scopes, vec![scope]);
+        let value = self.block(&helper.block);
+        self.scopes = saved;
+        self.inlining.pop();
+        let output = match &helper.sig.output {
+            syn::ReturnType::Type(_, t) if signature::is_f64(t) => Output::Scalar,
+            syn::ReturnType::Type(_, t) if signature::is_vec3(t) => Output::Vector,
+            _ => return Value::Poison,
+        };
+        match returned(self.cx, value, output, tail_of(&helper.block)) {
+            Some(ids) if ids.len() == 1 => Value::Scalar(ids[0]),
+            Some(ids) => Value::Vector([ids[0], ids[1], ids[2]]),
+            None => Value::Poison,
         }
     }
 
@@ -690,13 +847,23 @@ impl Lowering<'_> {
         }
     }
 
-    fn condition(&mut self, e: &Expr) -> Option<(CmpOp, Id, Id)> {
+    /// The condition of an `if`: comparisons of two f64 joined by `&&`,
+    /// `||` and `!`.
+    fn condition(&mut self, e: &Expr) -> Option<Cond> {
         let e = match e {
-            Expr::Paren(p) => &*p.expr,
+            Expr::Paren(p) => return self.condition(&p.expr),
             other => other,
         };
+        if let Expr::Unary(syn::ExprUnary {
+            op: UnOp::Not(_),
+            expr,
+            ..
+        }) = e
+        {
+            return self.condition(expr).map(|c| Cond::Not(Box::new(c)));
+        }
         let Expr::Binary(b) = e else {
-            self.cx.error_spanned_by(e, "the condition of an `if` must be one comparison of two f64 (`a < b`, `<=`, `>`, `>=`, `==`, `!=`)");
+            self.cx.error_spanned_by(e, "the condition of an `if` must be a comparison of two f64 (`a < b`, `<=`, `>`, `>=`, `==`, `!=`), or comparisons joined by `&&`, `||`, `!`");
             return None;
         };
         let op = match b.op {
@@ -707,21 +874,24 @@ impl Lowering<'_> {
             BinOp::Eq(_) => CmpOp::Eq,
             BinOp::Ne(_) => CmpOp::Ne,
             BinOp::And(_) | BinOp::Or(_) => {
-                self.cx.error_spanned_by(
-                    b.op,
-                    "`&&` and `||` are not supported in a condition: nest the `if`s instead",
-                );
-                return None;
+                let l = self.condition(&b.left);
+                let r = self.condition(&b.right);
+                let (l, r) = (Box::new(l?), Box::new(r?));
+                return Some(if matches!(b.op, BinOp::And(_)) {
+                    Cond::And(l, r)
+                } else {
+                    Cond::Or(l, r)
+                });
             }
             _ => {
-                self.cx.error_spanned_by(e, "the condition of an `if` must be one comparison of two f64 (`a < b`, `<=`, `>`, `>=`, `==`, `!=`)");
+                self.cx.error_spanned_by(e, "the condition of an `if` must be a comparison of two f64 (`a < b`, `<=`, `>`, `>=`, `==`, `!=`), or comparisons joined by `&&`, `||`, `!`");
                 return None;
             }
         };
         let l = self.expr(&b.left);
         let r = self.expr(&b.right);
         match (l, r) {
-            (Value::Scalar(a), Value::Scalar(c)) => Some((op, a, c)),
+            (Value::Scalar(a), Value::Scalar(c)) => Some(Cond::Cmp(op, a, c)),
             (Value::Poison, _) | (_, Value::Poison) => None,
             _ => {
                 self.cx.error_spanned_by(
@@ -744,14 +914,13 @@ impl Lowering<'_> {
             return Value::Poison;
         };
         let otherwise = self.expr(else_expr);
-        let Some((op, a, b)) = cond else {
+        let Some(cond) = cond else {
             return Value::Poison;
         };
-        let g = &mut *self.g;
         match (then, otherwise) {
-            (Value::Scalar(t), Value::Scalar(e)) => Value::Scalar(g.select(op, a, b, t, e)),
+            (Value::Scalar(t), Value::Scalar(e)) => Value::Scalar(select(self.g, &cond, t, e)),
             (Value::Vector(t), Value::Vector(e)) => {
-                Value::Vector([0, 1, 2].map(|k| g.select(op, a, b, t[k], e[k])))
+                Value::Vector([0, 1, 2].map(|k| select(self.g, &cond, t[k], e[k])))
             }
             (Value::Poison, _) | (_, Value::Poison) => Value::Poison,
             _ => {
@@ -763,6 +932,37 @@ impl Lowering<'_> {
             }
         }
     }
+}
+
+/// A condition: comparisons joined by `&&`, `||`, `!`.
+enum Cond {
+    Cmp(CmpOp, Id, Id),
+    And(Box<Cond>, Box<Cond>),
+    Or(Box<Cond>, Box<Cond>),
+    Not(Box<Cond>),
+}
+
+/// `if cond { t } else { e }` as selects on single comparisons:
+/// `p && q` is `if p { if q {t} else {e} } else {e}`, `p || q` is
+/// `if p {t} else { if q {t} else {e} }`, `!p` swaps the branches.
+fn select(g: &mut Graph, cond: &Cond, t: Id, e: Id) -> Id {
+    match cond {
+        Cond::Cmp(op, a, b) => g.select(*op, *a, *b, t, e),
+        Cond::And(p, q) => {
+            let inner = select(g, q, t, e);
+            select(g, p, inner, e)
+        }
+        Cond::Or(p, q) => {
+            let inner = select(g, q, t, e);
+            select(g, p, t, inner)
+        }
+        Cond::Not(p) => select(g, p, e, t),
+    }
+}
+
+/// A call's path as a key: `sq`, `geometry::sq`.
+pub fn path_key(path: &syn::Path) -> String {
+    path.to_token_stream().to_string().replace(' ', "")
 }
 
 fn dot(g: &mut Graph, a: [Id; 3], b: [Id; 3]) -> Id {

@@ -1,14 +1,21 @@
 //! The behaviour function's signature: which arguments are particle
-//! positions (`Vec3`), which are `f64` parameters, which one is time
-//! (`#[time] t: f64`), and whether `C` is a scalar (`f64`) or a vector
+//! positions (`Vec3`), which are parameters (`f64`, or `#[param] p: Vec3`),
+//! which one is time (`#[time] t: f64`) and which one the rest parameter
+//! (`#[rest] r: f64`), and whether `C` is a scalar (`f64`) or a vector
 //! (`Vec3`, three components).
+//!
+//! Parameters are stored as scalar *slots*: an `f64` parameter is one slot,
+//! a `Vec3` parameter three consecutive ones (named `p.x`, `p.y`, `p.z`).
 //!
 //! Rules, each checked here with an error on the offending token:
 //! * the function is a plain `fn`: not generic, `async`, `const`, `unsafe`
 //!   or `extern`, and takes no `self`;
 //! * every argument is `name: Vec3` or `name: f64` (a plain identifier, by
-//!   value), at least one is a `Vec3`;
-//! * at most one `f64` argument carries `#[time]`;
+//!   value), at least one `Vec3` is a particle (not `#[param]`);
+//! * at most one `f64` argument carries `#[time]`, at most one `#[rest]`,
+//!   and no argument carries both; `#[rest]` is on an `f64`;
+//! * `particles` and `positions` are not argument names (the generated
+//!   struct's field and `at_rest`'s argument);
 //! * the return type is `f64` or `Vec3`.
 
 use crate::attr;
@@ -21,8 +28,10 @@ use syn::{FnArg, Ident, ItemFn, Pat, ReturnType, Type};
 pub enum ArgKind {
     /// The position of the `i`-th particle.
     Position(usize),
-    /// The `k`-th parameter.
+    /// The `f64` parameter in slot `k`.
     Param(usize),
+    /// The `Vec3` parameter in slots `k`, `k + 1`, `k + 2`.
+    VecParam(usize),
     /// Time.
     Time,
 }
@@ -46,6 +55,28 @@ impl Output {
     }
 }
 
+/// A parameter of the function: a field of the generated struct.
+#[derive(Clone, Debug)]
+pub struct Field {
+    /// Its name.
+    pub ident: Ident,
+    /// Whether it is a `Vec3` (three slots) rather than an `f64`.
+    pub vector: bool,
+    /// Its first slot.
+    pub slot: usize,
+}
+
+/// The `#[rest]` parameter.
+#[derive(Clone)]
+pub struct Rest {
+    /// The argument's name.
+    pub ident: Ident,
+    /// The `#[rest]` attribute (errors about the rest parameter point at it).
+    pub attr: syn::Attribute,
+    /// Its slot.
+    pub slot: usize,
+}
+
 /// The checked signature.
 pub struct Signature {
     /// The function's name.
@@ -54,8 +85,17 @@ pub struct Signature {
     pub args: Vec<(Ident, ArgKind)>,
     /// The position arguments, in order (particle `i` is `positions[i]`).
     pub positions: Vec<Ident>,
-    /// The parameter arguments, in order.
+    /// The parameter slots' local names, in order (`r`; `anchor__x`, …).
     pub params: Vec<Ident>,
+    /// The parameter slots' names for users (`r`; `anchor.x`, …).
+    pub slot_names: Vec<String>,
+    /// How a slot is read from the struct (`self.r`; `self.anchor.x`), with
+    /// `self` spanned as the generated methods' receivers (the function's name).
+    pub param_access: Vec<proc_macro2::TokenStream>,
+    /// The parameter arguments (struct fields), in order.
+    pub fields: Vec<Field>,
+    /// The rest parameter.
+    pub rest: Option<Rest>,
     /// The time argument.
     pub time: Option<Ident>,
     /// The shape of `C`; `None` when the return type was rejected.
@@ -116,6 +156,10 @@ pub fn parse(cx: &Ctxt, item: &ItemFn) -> Signature {
         args: Vec::new(),
         positions: Vec::new(),
         params: Vec::new(),
+        slot_names: Vec::new(),
+        param_access: Vec::new(),
+        fields: Vec::new(),
+        rest: None,
         time: None,
         output: None,
         rejected: Vec::new(),
@@ -149,15 +193,34 @@ pub fn parse(cx: &Ctxt, item: &ItemFn) -> Signature {
                 continue;
             }
         };
-        if ident == "particles" {
+        if ident == "particles" || ident == "positions" {
             cx.error_spanned_by(
                 &ident,
-                "`particles` is the name of the generated struct's index field; rename this argument",
+                format!("`{ident}` is the name of the generated struct's index field or of `at_rest`'s positions; rename this argument"),
             );
         }
-        let time = pt.attrs.iter().any(attr::is_time);
-        for a in pt.attrs.iter().filter(|a| !attr::is_time(a)) {
-            cx.error_spanned_by(a, "the only attribute accepted on an argument is `#[time]`");
+        let mut time = false;
+        let mut param = false;
+        let mut rest = None;
+        for a in &pt.attrs {
+            if attr::is_time(a) {
+                time = true;
+            } else if attr::is_param(a) {
+                param = true;
+            } else if attr::is_rest(a) {
+                if out.rest.is_some() || rest.is_some() {
+                    cx.error_spanned_by(a, "only one argument can be `#[rest]`");
+                }
+                rest = Some(a.clone());
+            } else {
+                cx.error_spanned_by(
+                    a,
+                    "the attributes accepted on an argument are `#[time]`, `#[param]` and `#[rest]`",
+                );
+            }
+        }
+        if let (true, Some(r)) = (time, &rest) {
+            cx.error_spanned_by(r, "the `#[time]` argument cannot be the rest parameter");
         }
         let ty = &*pt.ty;
         let kind = if let Type::Reference(r) = ty {
@@ -171,8 +234,33 @@ pub fn parse(cx: &Ctxt, item: &ItemFn) -> Signature {
             if time {
                 cx.error_spanned_by(ty, "the `#[time]` argument must be an `f64`");
             }
-            out.positions.push(ident.clone());
-            ArgKind::Position(out.positions.len() - 1)
+            if let Some(r) = &rest {
+                cx.error_spanned_by(
+                    r,
+                    "`#[rest]` marks an `f64` parameter (`#[rest] r: f64`), the rest value of a scalar C",
+                );
+            }
+            if param || rest.is_some() {
+                let slot = out.params.len();
+                for c in ["x", "y", "z"] {
+                    let c = Ident::new(c, ident.span());
+                    out.params
+                        .push(Ident::new(&format!("{ident}__{c}"), ident.span()));
+                    out.slot_names.push(format!("{ident}.{c}"));
+                    let span = sig.ident.span();
+                    out.param_access
+                        .push(quote::quote_spanned!(span=> self.#ident.#c));
+                }
+                out.fields.push(Field {
+                    ident: ident.clone(),
+                    vector: true,
+                    slot,
+                });
+                ArgKind::VecParam(slot)
+            } else {
+                out.positions.push(ident.clone());
+                ArgKind::Position(out.positions.len() - 1)
+            }
         } else if is_f64(ty) {
             if time {
                 if out.time.is_some() {
@@ -181,13 +269,32 @@ pub fn parse(cx: &Ctxt, item: &ItemFn) -> Signature {
                 out.time = Some(ident.clone());
                 ArgKind::Time
             } else {
+                let slot = out.params.len();
                 out.params.push(ident.clone());
-                ArgKind::Param(out.params.len() - 1)
+                out.slot_names.push(ident.to_string());
+                let span = sig.ident.span();
+                out.param_access
+                    .push(quote::quote_spanned!(span=> self.#ident));
+                out.fields.push(Field {
+                    ident: ident.clone(),
+                    vector: false,
+                    slot,
+                });
+                if let Some(attr) = rest {
+                    if out.rest.is_none() {
+                        out.rest = Some(Rest {
+                            ident: ident.clone(),
+                            attr,
+                            slot,
+                        });
+                    }
+                }
+                ArgKind::Param(slot)
             }
         } else {
             cx.error_spanned_by(
                 ty,
-                "unsupported argument type: a behaviour function takes `Vec3` positions and `f64` parameters (mark the time argument `#[time] t: f64`)",
+                "unsupported argument type: a behaviour function takes `Vec3` positions and `f64` parameters (mark the time argument `#[time] t: f64`, a `Vec3` parameter `#[param] p: Vec3`)",
             );
             out.rejected.push(ident);
             continue;
@@ -197,7 +304,7 @@ pub fn parse(cx: &Ctxt, item: &ItemFn) -> Signature {
     if out.positions.is_empty() && !cx.has_errors() {
         cx.error_spanned_by(
             &sig.ident,
-            "a behaviour function needs at least one `Vec3` argument (a particle position)",
+            "a behaviour function needs at least one `Vec3` argument that is a particle position (not `#[param]`)",
         );
     }
     match &sig.output {

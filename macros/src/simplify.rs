@@ -275,6 +275,24 @@ impl Graph {
             .unwrap_or_else(|| self.intern(Node::Tan(a)))
     }
 
+    /// `sinh a`.
+    pub fn sinh(&mut self, a: Id) -> Id {
+        self.fold1(a, f64::sinh)
+            .unwrap_or_else(|| self.intern(Node::Sinh(a)))
+    }
+
+    /// `cosh a`.
+    pub fn cosh(&mut self, a: Id) -> Id {
+        self.fold1(a, f64::cosh)
+            .unwrap_or_else(|| self.intern(Node::Cosh(a)))
+    }
+
+    /// `tanh a`.
+    pub fn tanh(&mut self, a: Id) -> Id {
+        self.fold1(a, f64::tanh)
+            .unwrap_or_else(|| self.intern(Node::Tanh(a)))
+    }
+
     /// `asin a`.
     pub fn asin(&mut self, a: Id) -> Id {
         self.fold1(a, f64::asin)

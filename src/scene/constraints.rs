@@ -1,132 +1,33 @@
 //! The standard behaviour functions a scene file names, in one table.
 //!
-//! Each entry comes from the generated struct itself (`Distance`,
-//! `Angle`, …, see `phasespace_sim::constraint`): its name
-//! ([`Constraint::NAME`]), its parameter names
-//! ([`Constraint::PARAMETERS`]) and its particle count `N`, and it builds
-//! the force with [`Constraint::from_parts`] and
-//! [`EnergyForce::new`] — the damped energy force of eq. 2,
+//! Each entry is [`ConstraintKind::of`] the generated struct itself
+//! (`Distance`, `Angle`, …, see `phasespace_sim::constraint`): its name,
+//! parameter names, particle count `N` and `#[rest]` parameter come from
+//! the type, and it builds the damped energy force of eq. 2,
 //! `fᵢ = (−ks C − kd Ċ) ∂C/∂xᵢ`. A new standard constraint is one line here.
 //!
-//! The *rest parameter* of a constraint of the form `C = g(x) − p` (`r` of
+//! The *rest parameter* (`#[rest]` in the behaviour function: `r` of
 //! `distance`, `theta0` of `angle`, `a0` of `triangle_area`, `v0` of
-//! `tetrahedron_volume`) may be left out of a file: it is then `g(x₀)`,
-//! computed as `C` with `p = 0` at the initial positions, so the
-//! constraint starts satisfied.
+//! `tetrahedron_volume`) may be left out of a file: it is then the value
+//! that makes `C = 0` at the initial positions
+//! ([`ConstraintKind::rest_value`]), so the constraint starts satisfied.
 
+pub use phasespace_sim::constraint::ConstraintKind;
 use phasespace_sim::constraint::{
-    Angle, Coincidence, Constraint, Distance, MovingPin, PointOnCircle, PointOnPlane,
-    TetrahedronVolume, TriangleArea,
+    Angle, Coincidence, Distance, MovingPin, PointOnCircle, PointOnPlane, TetrahedronVolume,
+    TriangleArea,
 };
-use phasespace_sim::{EnergyForce, ParticleSystem, SimError, Vec3};
-
-type AddFn = fn(&mut ParticleSystem, &[usize], &[f64], f64, f64) -> Result<(), SimError>;
-type ValueFn = fn(&[usize], &[f64], &[Vec3]) -> Option<f64>;
-
-/// A standard constraint that scene files can name.
-#[derive(Clone, Copy)]
-pub struct ConstraintKind {
-    /// The name used in files: the behaviour function's name.
-    pub name: &'static str,
-    /// Number of particles it takes.
-    pub particles: usize,
-    /// Its parameters, in the function's order.
-    pub parameters: &'static [&'static str],
-    /// The parameter that defaults to the value at the initial positions.
-    pub rest: Option<&'static str>,
-    add: AddFn,
-    value: ValueFn,
-}
-
-impl std::fmt::Debug for ConstraintKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ConstraintKind")
-            .field("name", &self.name)
-            .field("particles", &self.particles)
-            .field("parameters", &self.parameters)
-            .finish()
-    }
-}
-
-impl ConstraintKind {
-    /// Add the energy force of this constraint over `particles` (already
-    /// checked: `self.particles` of them, in range) with `params` in the
-    /// order of [`parameters`](Self::parameters).
-    pub fn add(
-        &self,
-        sys: &mut ParticleSystem,
-        particles: &[usize],
-        params: &[f64],
-        ks: f64,
-        kd: f64,
-    ) -> Result<(), SimError> {
-        (self.add)(sys, particles, params, ks, kd)
-    }
-
-    /// The constraint's first component `C` at positions `x` (all particles).
-    pub fn value(&self, particles: &[usize], params: &[f64], x: &[Vec3]) -> Option<f64> {
-        (self.value)(particles, params, x)
-    }
-}
-
-fn add<C: Constraint<N, D>, const N: usize, const D: usize>(
-    sys: &mut ParticleSystem,
-    particles: &[usize],
-    params: &[f64],
-    ks: f64,
-    kd: f64,
-) -> Result<(), SimError> {
-    let p: [usize; N] = particles
-        .try_into()
-        .map_err(|_| SimError::InvalidParameter {
-            owner: C::NAME,
-            parameter: "particles",
-            expected: "the constraint's particle count",
-            value: particles.len() as f64,
-        })?;
-    let c = C::from_parts(p, params).ok_or(SimError::InvalidParameter {
-        owner: C::NAME,
-        parameter: "params",
-        expected: "the constraint's parameter count",
-        value: params.len() as f64,
-    })?;
-    sys.add_force(EnergyForce::new(c, ks, kd)).map(|_| ())
-}
-
-fn value<C: Constraint<N, D>, const N: usize, const D: usize>(
-    particles: &[usize],
-    params: &[f64],
-    x: &[Vec3],
-) -> Option<f64> {
-    let p: [usize; N] = particles.try_into().ok()?;
-    let c = C::from_parts(p, params)?;
-    let xs = p.map(|i| x[i]);
-    Some(c.value(&xs, 0.0)[0])
-}
-
-const fn entry<C: Constraint<N, D>, const N: usize, const D: usize>(
-    rest: Option<&'static str>,
-) -> ConstraintKind {
-    ConstraintKind {
-        name: C::NAME,
-        particles: N,
-        parameters: C::PARAMETERS,
-        rest,
-        add: add::<C, N, D>,
-        value: value::<C, N, D>,
-    }
-}
 
 /// Every constraint a scene file can name.
 pub const CONSTRAINTS: &[ConstraintKind] = &[
-    entry::<Distance, 2, 1>(Some("r")),
-    entry::<Coincidence, 2, 3>(None),
-    entry::<Angle, 3, 1>(Some("theta0")),
-    entry::<TriangleArea, 3, 1>(Some("a0")),
-    entry::<TetrahedronVolume, 4, 1>(Some("v0")),
-    entry::<PointOnPlane, 1, 1>(None),
-    entry::<PointOnCircle, 1, 3>(None),
-    entry::<MovingPin, 1, 3>(None),
+    ConstraintKind::of::<Distance, 2, 1>(),
+    ConstraintKind::of::<Coincidence, 2, 3>(),
+    ConstraintKind::of::<Angle, 3, 1>(),
+    ConstraintKind::of::<TriangleArea, 3, 1>(),
+    ConstraintKind::of::<TetrahedronVolume, 4, 1>(),
+    ConstraintKind::of::<PointOnPlane, 1, 1>(),
+    ConstraintKind::of::<PointOnCircle, 1, 3>(),
+    ConstraintKind::of::<MovingPin, 1, 3>(),
 ];
 
 /// The constraint named `name`.

@@ -29,10 +29,21 @@
 //! estimate and two Newton steps (about one unit in the last place; exact
 //! at singular points; see [`Lanes`]).
 
+mod gradients;
+mod kind;
 mod lanes;
 #[doc(hidden)]
 pub mod math;
 mod standard;
+
+pub use gradients::{Gradients, ValueGradient, ValueGradientHessian};
+pub use kind::{ConstraintKind, ConstraintType};
+/// The `#[constraint]` attribute by a path that generated code can name
+/// (a helper's macro hands its body back through it).
+#[doc(hidden)]
+pub use phasespace_macros::constraint as __constraint;
+/// `#[constraint::helper]`: a function that behaviour functions inline at their calls.
+pub use phasespace_macros::helper;
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) use lanes::F64x8;
@@ -162,6 +173,16 @@ pub trait Constraint<const N: usize, const D: usize>: Clone + Send + Sync + 'sta
     const PARAMETERS: &'static [&'static str];
     /// Whether `C` depends on time explicitly (then `Ċ` includes `∂C/∂t`).
     const TIME_DEPENDENT: bool;
+    /// The rest parameter, an index into [`PARAMETERS`](Constraint::PARAMETERS):
+    /// the function's `#[rest]` parameter `p`, on which `C` depends as
+    /// `C = g(x) + s·p` with the constant slope `s =`
+    /// [`REST_SLOPE`](Constraint::REST_SLOPE) (`−1` for the usual `g(x) − p`),
+    /// so that `p = −g(x₀)/s` satisfies `C = 0` at `x₀`. `None` (the
+    /// default) when there is none.
+    const REST: Option<usize> = None;
+    /// `s = ∂C/∂p` for the [`REST`](Constraint::REST) parameter, a nonzero
+    /// constant (checked by `#[constraint]`).
+    const REST_SLOPE: f64 = -1.0;
     /// `MIRRORS[i] = Some(j)` (with `j < i`) when slot `i`'s Jacobian is
     /// the negation of slot `j`'s, `∂C/∂xᵢ = −∂C/∂xⱼ`, in every component
     /// and exactly (the generated code computes it as `−J_j`): a

@@ -18,7 +18,7 @@ use phasespace_macros::constraint;
 ///
 /// Singular at `a = b`: the direction `(a − b)/|a − b|` is `0/0`.
 #[constraint(crate = "crate")]
-pub fn distance(a: Vec3, b: Vec3, r: f64) -> f64 {
+pub fn distance(a: Vec3, b: Vec3, #[rest] r: f64) -> f64 {
     (a - b).norm() - r
 }
 
@@ -43,7 +43,7 @@ pub fn coincidence(a: Vec3, b: Vec3) -> Vec3 {
 /// magnitude `|u × w|` has no gradient; a bend constraint with `θ₀` away
 /// from 0 and π keeps away from them.
 #[constraint(crate = "crate")]
-pub fn angle(a: Vec3, b: Vec3, c: Vec3, theta0: f64) -> f64 {
+pub fn angle(a: Vec3, b: Vec3, c: Vec3, #[rest] theta0: f64) -> f64 {
     let u = a - b;
     let w = c - b;
     u.cross(&w).norm().atan2(u.dot(&w)) - theta0
@@ -54,7 +54,7 @@ pub fn angle(a: Vec3, b: Vec3, c: Vec3, theta0: f64) -> f64 {
 /// Singular for a degenerate triangle (collinear corners): the normal
 /// `(b − a) × (c − a)` is zero and its direction undefined.
 #[constraint(crate = "crate")]
-pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3, a0: f64) -> f64 {
+pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3, #[rest] a0: f64) -> f64 {
     0.5 * (b - a).cross(&(c - a)).norm() - a0
 }
 
@@ -65,7 +65,7 @@ pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3, a0: f64) -> f64 {
 /// A polynomial: no singular points (a flat tetrahedron passes through
 /// `V = 0` smoothly, so an inverted element is pushed back).
 #[constraint(crate = "crate")]
-pub fn tetrahedron_volume(a: Vec3, b: Vec3, c: Vec3, d: Vec3, v0: f64) -> f64 {
+pub fn tetrahedron_volume(a: Vec3, b: Vec3, c: Vec3, d: Vec3, #[rest] v0: f64) -> f64 {
     (b - a).dot(&(c - a).cross(&(d - a))) / 6.0 - v0
 }
 
@@ -125,10 +125,7 @@ mod tests {
     fn generated_value_matches_the_function() {
         let a = Vec3::new(1.0, 2.0, 3.0);
         let b = Vec3::new(-1.0, 0.5, 2.0);
-        let d = Distance {
-            particles: [0, 1],
-            r: 0.5,
-        };
+        let d = Distance::new([0, 1], 0.5);
         assert!((d.value(&[a, b], 0.0)[0] - distance(a, b, 0.5)).abs() < 1e-15);
         let e = d.eval(&[a, b], &[Vec3::zeros(), Vec3::zeros()], 0.0);
         let u = (a - b).normalize();
