@@ -27,6 +27,8 @@ pub mod scene;
 pub mod stepper;
 pub use stepper::integrator_names;
 #[cfg(feature = "cli")]
+pub mod cli;
+#[cfg(feature = "cli")]
 pub mod plot;
 #[cfg(feature = "cli")]
 pub mod render;

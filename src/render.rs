@@ -236,10 +236,10 @@ fn draw_planes(
     }
 }
 
-/// Write the run's samples as an animated GIF of at most `max_frames`
-/// frames to `path`.
+/// Write the run's frames ([`RunResult::frames`]) as an animated GIF of
+/// at most `max_frames` frames to `path`.
 pub fn write_gif(path: &Path, run: &RunResult, max_frames: usize) -> Result<usize, String> {
-    let samples = &run.samples;
+    let samples = &run.frames;
     if samples.is_empty() {
         return Err("no samples to draw".into());
     }
@@ -265,7 +265,7 @@ pub fn write_gif(path: &Path, run: &RunResult, max_frames: usize) -> Result<usiz
     let center = (lo + hi) * 0.5;
     let size = (hi - lo).norm().max(1e-3);
     let stride = samples.len().div_ceil(max_frames.max(1)).max(1);
-    let picked: Vec<&crate::run::Sample> = samples.iter().step_by(stride).collect();
+    let picked: Vec<&crate::run::Frame> = samples.iter().step_by(stride).collect();
     let t0 = samples[0].t;
     let t_end = samples[samples.len() - 1].t.max(t0 + 1e-12);
     let span = t_end - t0;
@@ -310,5 +310,11 @@ pub fn write_gif(path: &Path, run: &RunResult, max_frames: usize) -> Result<usiz
         };
         enc.write_frame(&frame).map_err(|e| e.to_string())?;
     }
+    enc.into_inner()
+        .map_err(|e| e.to_string())?
+        .into_inner()
+        .map_err(|e| e.into_error().to_string())?
+        .sync_all()
+        .map_err(|e| e.to_string())?;
     Ok(picked.len())
 }

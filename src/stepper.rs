@@ -123,6 +123,23 @@ impl Stepper {
     pub fn collides(&self) -> bool {
         matches!(self, Stepper::Colliding(_))
     }
+
+    /// Whether the next step would reuse the derivative the last one ended
+    /// with (the adaptive methods' "first same as last" stage), which a
+    /// checkpoint does not store.
+    pub fn reuses_derivative(&self, system: &ParticleSystem) -> bool {
+        match self.method() {
+            Method::Dopri5(m) => m.reuses_derivative(system),
+            Method::Dop853(m) => m.reuses_derivative(system),
+            Method::Fixed(_) => false,
+        }
+    }
+
+    /// Whether the method chooses its own internal steps (`rtol`, `atol`
+    /// apply).
+    pub fn is_adaptive(&self) -> bool {
+        !matches!(self.method(), Method::Fixed(_))
+    }
 }
 
 impl Integrator for Stepper {

@@ -124,7 +124,7 @@ fn resume_reproduces_the_uninterrupted_run() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // --no-pictures writes only the summary; compare a full run instead.
+    // Compare the trajectories of a full run and of its resumption.
     let full = tmp("resume-full");
     let resumed = tmp("resume-resumed");
     let o = bin()

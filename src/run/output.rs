@@ -2,23 +2,32 @@
 //!
 //! | file | contents |
 //! |---|---|
-//! | `summary.md` | final time, steps, force evaluations, wall time, energy drift, passes |
+//! | `summary.md` | final time, steps, force evaluations, wall time, energy drift, passes; where and why a stopped run stopped |
+//! | `energy.csv` | `t,kinetic,gravitational,elastic,total` per sample (streamed, [`record`](super::record)) |
+//! | `trajectory.csv` | `t,particle,x,y,z,vx,vy,vz` per sample and particle (streamed) |
 //! | `energy.svg` | kinetic, potential and total energy over time |
-//! | `energy.csv` | `t,kinetic,gravitational,elastic,total` per sample |
-//! | `trajectory.csv` | `t,particle,x,y,z,vx,vy,vz` per sample and particle |
 //! | `animation.gif` | the particles and springs, from [`render::Camera`](crate::render::Camera) |
 //!
+//! `--no-pictures` leaves out the SVG and the GIF. Every file is written
+//! under a temporary name and renamed into place ([`atomic`](super::atomic)),
+//! and every error names the file.
+//!
 //! Numbers in the CSV files are written with Rust's shortest round-trip
-//! formatting, so they read back to the same `f64`.
+//! formatting, so they read back to the same `f64`; a non-finite energy is
+//! written as `inf` or `NaN` there, and the summary says from when.
 
 use super::RunResult;
 use crate::plot::{self, LineChart, Series};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-fn io(path: &Path) -> impl Fn(std::io::Error) -> String + '_ {
-    move |e| format!("{}: {e}", path.display())
+/// A number for the summary, or what it is when it is not finite.
+fn number(v: f64, precision: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.precision$e}")
+    } else {
+        format!("not finite ({v})")
+    }
 }
 
 /// The summary as Markdown.
@@ -29,16 +38,30 @@ pub fn summary(run: &RunResult) -> String {
     if !s.description.is_empty() {
         let _ = writeln!(out, "{}\n", s.description);
     }
-    let e_end = run
-        .samples
-        .last()
-        .map_or(run.initial_energy, |x| x.energy.total());
-    let rel = if run.initial_energy.abs() > 0.0 {
+    if let Some(stop) = &run.stopped {
+        let _ = writeln!(
+            out,
+            "**Stopped at step {} of {} (t = {} s): {}.** The outputs hold the run up to the last finite state{}.\n",
+            stop.step + 1,
+            run.total_steps,
+            stop.time,
+            stop.error,
+            match &stop.checkpoint {
+                Some(c) => format!(", saved in `{}`", c.display()),
+                None => String::new(),
+            }
+        );
+    }
+    let e_end = run.final_energy.total();
+    let finite = run.drift.not_finite_at.is_none() && e_end.is_finite();
+    let rel = if !finite {
+        "not finite".into()
+    } else if run.initial_energy.abs() > 0.0 {
         format!("{:.3e}", run.final_drift() / run.initial_energy.abs())
     } else {
         "—".into()
     };
-    let rows = [
+    let mut rows = vec![
         ("integrator", s.integrator.name.clone()),
         ("dt (s)", format!("{}", s.integrator.dt)),
         ("final time (s)", format!("{}", run.time)),
@@ -46,18 +69,38 @@ pub fn summary(run: &RunResult) -> String {
         ("resumed at step", format!("{}", run.first_step)),
         ("force evaluations", format!("{}", run.evaluations)),
         (
+            "samples",
+            format!("{} (every {} steps)", run.samples, run.sample_every),
+        ),
+        (
             "wall time of the step loop (s)",
             format!("{:.4}", run.wall_seconds),
         ),
-        ("energy E(0) (J)", format!("{:.9e}", run.initial_energy)),
-        ("energy E(end) (J)", format!("{e_end:.9e}")),
-        (
-            "energy drift E(end) − E(0) (J)",
-            format!("{:.3e}", run.final_drift()),
-        ),
+        ("energy E(0) (J)", number(run.initial_energy, 9)),
+        ("energy E(end) (J)", number(e_end, 9)),
+        ("energy drift E(end) − E(0) (J)", number(run.final_drift(), 3)),
         ("relative drift", rel),
-        ("max |E(t) − E(0)| (J)", format!("{:.3e}", run.max_drift())),
+        (
+            "max |E(t) − E(0)| (J)",
+            match run.drift.not_finite_at {
+                None => number(run.max_drift(), 3),
+                Some(_) if run.drift.finite_samples == 0 => {
+                    "not finite (no sample has a finite energy)".into()
+                }
+                Some(t) => format!(
+                    "{} over the {} samples with a finite energy (the first non-finite one at t = {t} s)",
+                    number(run.max_drift(), 3),
+                    run.drift.finite_samples
+                ),
+            },
+        ),
     ];
+    if let Some(t) = run.drift.not_finite_at {
+        rows.push((
+            "energy not finite",
+            format!("at t = {t} s first (energy.csv holds inf or NaN there)"),
+        ));
+    }
     let _ = writeln!(out, "| quantity | value |\n|---|---|");
     for (k, v) in rows {
         let _ = writeln!(out, "| {k} | {v} |");
@@ -83,79 +126,57 @@ pub fn summary(run: &RunResult) -> String {
     out
 }
 
-/// Write every output of `run` into `dir` (created if needed); returns the
-/// files written.
-pub fn write_all(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
+/// Write the summary and (unless `pictures` is false) `energy.svg` and
+/// `animation.gif` of `run` into `dir` (created if needed); returns every
+/// file of the run's output, the streamed CSV files included.
+pub fn write_outputs(run: &RunResult, dir: &Path, pictures: bool) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut files = Vec::new();
 
     let p = dir.join("summary.md");
-    std::fs::write(&p, summary(run)).map_err(io(&p))?;
+    super::atomic::write(&p, summary(run).as_bytes())?;
     files.push(p);
-
-    let p = dir.join("energy.csv");
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(io(&p))?);
-    writeln!(f, "t,kinetic,gravitational,elastic,total").map_err(io(&p))?;
-    for s in &run.samples {
-        let e = s.energy;
-        writeln!(
-            f,
-            "{},{},{},{},{}",
-            s.t,
-            e.kinetic,
-            e.gravitational,
-            e.elastic,
-            e.total()
-        )
-        .map_err(io(&p))?;
+    files.extend(run.streamed.iter().cloned());
+    if !pictures {
+        return Ok(files);
     }
-    f.flush().map_err(io(&p))?;
-    files.push(p);
-
-    let p = dir.join("trajectory.csv");
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(io(&p))?);
-    writeln!(f, "t,particle,x,y,z,vx,vy,vz").map_err(io(&p))?;
-    for s in &run.samples {
-        for (i, (x, v)) in s.x.iter().zip(&s.v).enumerate() {
-            writeln!(
-                f,
-                "{},{i},{},{},{},{},{},{}",
-                s.t, x.x, x.y, x.z, v.x, v.y, v.z
-            )
-            .map_err(io(&p))?;
-        }
-    }
-    f.flush().map_err(io(&p))?;
-    files.push(p);
 
     let p = dir.join("energy.svg");
-    let series = |label: &str, f: &dyn Fn(&super::Sample) -> f64| Series {
+    let series = |label: &str, f: &dyn Fn(&super::EnergySample) -> f64| Series {
         label: label.into(),
-        points: run.samples.iter().map(|s| (s.t, f(s))).collect(),
+        points: run
+            .energy
+            .iter()
+            .map(|s| (s.t, f(s)))
+            .filter(|(_, y)| y.is_finite())
+            .collect(),
         markers: false,
     };
-    plot::line_chart(
-        &p,
-        &LineChart {
-            title: format!(
-                "{} — energy ({}, dt = {} s)",
-                run.scene.name, run.scene.integrator.name, run.scene.integrator.dt
-            ),
-            x_label: "t (s)".into(),
-            y_label: "energy (J)".into(),
-            log_x: false,
-            log_y: false,
-            series: vec![
-                series("kinetic", &|s| s.energy.kinetic),
-                series("potential", &|s| s.energy.potential()),
-                series("total", &|s| s.energy.total()),
-            ],
-        },
-    )?;
+    let chart = LineChart {
+        title: format!(
+            "{} — energy ({}, dt = {} s)",
+            run.scene.name, run.scene.integrator.name, run.scene.integrator.dt
+        ),
+        x_label: "t (s)".into(),
+        y_label: "energy (J)".into(),
+        log_x: false,
+        log_y: false,
+        series: vec![
+            series("kinetic", &|s| s.energy.kinetic),
+            series("potential", &|s| s.energy.potential()),
+            series("total", &|s| s.energy.total()),
+        ],
+    };
+    super::atomic::write_with(&p, |tmp| plot::line_chart(tmp, &chart))?;
     files.push(p);
 
     let p = dir.join("animation.gif");
-    crate::render::write_gif(&p, run, 120)?;
+    super::atomic::write_with(&p, |tmp| crate::render::write_gif(tmp, run, 120))?;
     files.push(p);
     Ok(files)
+}
+
+/// Every output of `run` into `dir`, pictures included ([`write_outputs`]).
+pub fn write_all(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>, String> {
+    write_outputs(run, dir, true)
 }

@@ -237,8 +237,17 @@ fn check_settings(scene: &Scene) -> Result<(), BuildError> {
 }
 
 impl Scene {
-    /// The particle system this scene describes, or the first problem in it.
+    /// The particle system this scene describes, or the first problem in it
+    /// (constraints by name from [`Registry::global`](constraints::Registry::global)).
     pub fn build(&self) -> Result<ParticleSystem, BuildError> {
+        self.build_with(&constraints::Registry::global())
+    }
+
+    /// [`build`](Self::build) with the constraints of `registry`.
+    pub fn build_with(
+        &self,
+        registry: &constraints::Registry,
+    ) -> Result<ParticleSystem, BuildError> {
         check_settings(self)?;
         let mut sys = ParticleSystem::new();
         for (k, e) in self.elements.iter().enumerate() {
@@ -249,7 +258,7 @@ impl Scene {
         }
         let n = sys.len();
         for (k, e) in self.elements.iter().enumerate() {
-            self.add_element(&mut sys, k, e, n)
+            self.add_element(&mut sys, k, e, n, registry)
                 .map_err(|err| match err {
                     Added::Sim(err) => locate(k, e, &err),
                     Added::Located(b) => b,
@@ -264,6 +273,7 @@ impl Scene {
         k: usize,
         e: &Element,
         n: usize,
+        registry: &constraints::Registry,
     ) -> Result<(), Added> {
         match e {
             Element::Particle { .. } => {}
@@ -306,11 +316,11 @@ impl Scene {
                     p.extend(sub);
                     p
                 };
-                let kind = constraints::by_name(name).ok_or_else(|| {
+                let kind = registry.get(name).ok_or_else(|| {
                     BuildError::new(
                         here(vec![field("name")]),
                         format!("unknown constraint `{name}`"),
-                        format!("one of {}", constraints::names().join(", ")),
+                        format!("one of {}", registry.names().join(", ")),
                     )
                 })?;
                 if particles.len() != kind.particles {

@@ -129,12 +129,94 @@ pub const CONSTRAINTS: &[ConstraintKind] = &[
     entry::<MovingPin, 1, 3>(None),
 ];
 
-/// The constraint named `name`.
+/// The standard constraint named `name`.
 pub fn by_name(name: &str) -> Option<&'static ConstraintKind> {
     CONSTRAINTS.iter().find(|k| k.name == name)
 }
 
-/// The names, for "expected one of …" messages.
+/// The standard names, for "expected one of …" messages.
 pub fn names() -> Vec<&'static str> {
     CONSTRAINTS.iter().map(|k| k.name).collect()
+}
+
+/// The constraints a scene file can name: the standard ones
+/// ([`CONSTRAINTS`]) and those a program registers under names of its own.
+///
+/// [`Scene::build_with`](super::Scene::build_with) and
+/// [`load_with`](super::load_with) take a registry;
+/// [`Scene::build`](super::Scene::build) uses the process's
+/// ([`Registry::global`]), which the command (`phasespace::cli::Command`)
+/// installs, so that every scene
+/// loaded in that process (the viewer's included) sees the registered
+/// constraints.
+#[derive(Clone, Debug, Default)]
+pub struct Registry {
+    registered: Vec<(String, ConstraintKind)>,
+}
+
+static GLOBAL: std::sync::RwLock<Option<Registry>> = std::sync::RwLock::new(None);
+
+impl Registry {
+    /// The standard constraints only.
+    pub fn standard() -> Self {
+        Self::default()
+    }
+
+    /// Register `kind` under `name`; a name already taken (standard or
+    /// registered) or empty is an error that says so.
+    pub fn register(&mut self, name: &str, kind: ConstraintKind) -> Result<(), String> {
+        if name.is_empty() || name.chars().any(|c| c.is_whitespace() || c == '"') {
+            return Err(format!(
+                "constraint name `{name}`: expected a non-empty name without spaces or quotes"
+            ));
+        }
+        if self.get(name).is_some() {
+            return Err(format!(
+                "constraint name `{name}` is taken (registered: {})",
+                self.names().join(", ")
+            ));
+        }
+        self.registered.push((name.to_string(), kind));
+        Ok(())
+    }
+
+    /// The constraint named `name`: a registered one, or a standard one.
+    pub fn get(&self, name: &str) -> Option<&ConstraintKind> {
+        self.registered
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, k)| k)
+            .or_else(|| by_name(name))
+    }
+
+    /// Every name, standard first then registered in order, for "expected
+    /// one of …" messages.
+    pub fn names(&self) -> Vec<&str> {
+        CONSTRAINTS
+            .iter()
+            .map(|k| k.name)
+            .chain(self.registered.iter().map(|(n, _)| n.as_str()))
+            .collect()
+    }
+
+    /// The names registered beyond the standard ones.
+    pub fn registered_names(&self) -> Vec<&str> {
+        self.registered.iter().map(|(n, _)| n.as_str()).collect()
+    }
+
+    /// The process's registry: the one last [`install`](Self::install)ed,
+    /// or the standard constraints.
+    pub fn global() -> Registry {
+        GLOBAL
+            .read()
+            .map(|g| g.clone().unwrap_or_default())
+            .unwrap_or_default()
+    }
+
+    /// Make this the process's registry ([`Registry::global`]).
+    pub fn install(&self) {
+        if let Ok(mut g) = GLOBAL.write() {
+            *g = Some(self.clone());
+        }
+    }
 }

@@ -81,9 +81,18 @@ fn describe(code: &ron::Error) -> (String, Option<String>) {
 
 /// Parse and build a scene from RON text; `file` names it in errors.
 pub fn from_str(src: &str, file: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
+    from_str_with(src, file, &constraints::Registry::global())
+}
+
+/// [`from_str`] with the constraints of `registry`.
+pub fn from_str_with(
+    src: &str,
+    file: impl AsRef<Path>,
+    registry: &constraints::Registry,
+) -> Result<LoadedScene, SceneError> {
     let file = file.as_ref();
     let mut scene = parse(src, file)?;
-    let system = scene.build().map_err(|b| {
+    let system = scene.build_with(registry).map_err(|b| {
         let steps: Vec<locate::Step<'_>> = b
             .path
             .iter()
@@ -115,6 +124,14 @@ pub fn from_str(src: &str, file: impl AsRef<Path>) -> Result<LoadedScene, SceneE
 
 /// Read, parse and build the scene file at `path`.
 pub fn load(path: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
+    load_with(path, &constraints::Registry::global())
+}
+
+/// [`load`] with the constraints of `registry`.
+pub fn load_with(
+    path: impl AsRef<Path>,
+    registry: &constraints::Registry,
+) -> Result<LoadedScene, SceneError> {
     let path = path.as_ref();
     let src = std::fs::read_to_string(path).map_err(|e| SceneError {
         file: path.to_path_buf(),
@@ -123,7 +140,7 @@ pub fn load(path: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
         message: "the file could not be read".into(),
         expected: None,
     })?;
-    from_str(&src, path)
+    from_str_with(&src, path, registry)
 }
 
 /// The scene as RON text, one element per line, that [`parse`] reads back

@@ -681,6 +681,12 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
         self.fixed.or(self.h)
     }
 
+    /// Whether the next step would reuse the last step's final derivative
+    /// as its first stage (FSAL): `sys` is unchanged since the last commit.
+    pub fn reuses_derivative(&self, sys: &ParticleSystem) -> bool {
+        self.synced == Some(sys.revision())
+    }
+
     /// Set the next step's trial size (s), skipping `HINIT`.
     pub fn set_step_size(&mut self, h: f64) -> Result<(), SimError> {
         check_dt(h)?;
