@@ -120,7 +120,10 @@ fn corrupt_cases(seed: &str) -> Vec<String> {
     for change in changes {
         let mut c = good.clone();
         change(&mut c);
-        out.push(c.to_text().unwrap());
+        // (A method without memory has no step size to corrupt.)
+        if c != good {
+            out.push(c.to_text().unwrap());
+        }
     }
     out
 }

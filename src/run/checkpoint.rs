@@ -34,8 +34,9 @@
 //! - every exact number has exactly 16 hex digits; `t = time` is finite and
 //!   `≥ 0`, `dt` is finite, `> 0` and the scene's step; `0 < steps`,
 //!   `step ≤ steps`, and `steps` is the scene's step count; the state has
-//!   `6n` finite numbers for the scene's `n` particles; an adaptive method's
-//!   next step is finite and `> 0` once a step has been taken.
+//!   `6n` finite numbers for the scene's `n` particles; the integrator's
+//!   memory is finite (an adaptive method's next step is NaN only before
+//!   its first step, finite and `> 0` after).
 //!
 //! # Counters
 //!
@@ -301,15 +302,14 @@ impl Checkpoint {
         {
             return Err(format!("state[{i}] = {} is not finite", v.0));
         }
-        if let Some((i, v)) = self
-            .memory
-            .iter()
-            .enumerate()
-            .find(|(_, v)| v.0.is_infinite())
-        {
+        let adaptive = matches!(self.scene.integrator.name.as_str(), "dopri5" | "dop853");
+        // NaN is an adaptive method's "no step yet" (only before step 1).
+        if let Some((i, v)) = self.memory.iter().enumerate().find(|(i, v)| {
+            !v.0.is_finite() && !(adaptive && *i == 0 && self.step == 0 && v.0.is_nan())
+        }) {
             return Err(format!("memory[{i}] = {} is not finite", v.0));
         }
-        if matches!(self.scene.integrator.name.as_str(), "dopri5" | "dop853") && self.step > 0 {
+        if adaptive && self.step > 0 {
             match self.memory.first() {
                 Some(h) if h.0.is_finite() && h.0 > 0.0 => {}
                 Some(h) => {

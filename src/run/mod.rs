@@ -340,7 +340,7 @@ pub fn step_count(scene: &Scene) -> Result<u64, RunError> {
         )));
     }
     let n = (d / dt).round();
-    if !(n <= MAX_STEPS as f64) {
+    if n > MAX_STEPS as f64 {
         return Err(RunError::Option(format!(
             "duration {ds} s with step {dts} s is {n:.4e} steps, more than the limit of {MAX_STEPS}: take a larger step or a shorter duration"
         )));
