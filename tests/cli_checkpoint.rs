@@ -103,8 +103,9 @@ fn resuming_changes_no_counter() {
     }
 }
 
-fn a_checkpoint(integrator: &str) -> (PathBuf, String) {
-    let out = full_run("rope_motor.ron", integrator, &format!("src-{integrator}"));
+/// A checkpoint at step 100 of a run of its own (`test` names its folder).
+fn a_checkpoint(integrator: &str, test: &str) -> (PathBuf, String) {
+    let out = full_run("rope_motor.ron", integrator, &format!("src-{test}"));
     let p = out.join("checkpoint-00000100.ron");
     let text = std::fs::read_to_string(&p).unwrap();
     (p, text)
@@ -112,7 +113,7 @@ fn a_checkpoint(integrator: &str) -> (PathBuf, String) {
 
 #[test]
 fn a_changed_byte_fails_the_checksum() {
-    let (p, text) = a_checkpoint("dopri5");
+    let (p, text) = a_checkpoint("dopri5", "flip");
     assert!(Checkpoint::from_text(&text, &p).is_ok());
     // Flip one hex digit of the state.
     let at = text.find("state: [\"").unwrap() + 12;
@@ -141,7 +142,7 @@ fn a_changed_byte_fails_the_checksum() {
 
 #[test]
 fn a_short_hex_number_is_refused_for_its_digit_count() {
-    let (p, text) = a_checkpoint("rk4");
+    let (p, text) = a_checkpoint("rk4", "short");
     let at = text.find("time: \"").unwrap() + 7;
     let bad = format!("{}{}", &text[..at], &text[at + 1..]);
     let e = Checkpoint::from_text(&bad, &p).unwrap_err();
@@ -151,7 +152,7 @@ fn a_short_hex_number_is_refused_for_its_digit_count() {
 /// Each value out of range is refused even with a valid checksum.
 #[test]
 fn values_out_of_range_are_refused() {
-    let (p, text) = a_checkpoint("dopri5");
+    let (p, text) = a_checkpoint("dopri5", "range");
     let good = Checkpoint::from_text(&text, &p).unwrap();
     let cases: Vec<(&str, Box<dyn Fn(&mut Checkpoint)>)> = vec![
         (
@@ -204,7 +205,7 @@ fn values_out_of_range_are_refused() {
 
 #[test]
 fn resume_with_a_scene_requires_the_same_scene() {
-    let (p, _) = a_checkpoint("rk4");
+    let (p, _) = a_checkpoint("rk4", "foreign");
     let o = bin()
         .arg("run")
         .arg(scene("bridge.ron"))

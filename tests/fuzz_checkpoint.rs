@@ -121,7 +121,7 @@ fn corrupt_cases(seed: &str) -> Vec<String> {
         let mut c = good.clone();
         change(&mut c);
         // (A method without memory has no step size to corrupt.)
-        if c != good {
+        if c.to_text().unwrap() != good.to_text().unwrap() {
             out.push(c.to_text().unwrap());
         }
     }

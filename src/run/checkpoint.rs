@@ -35,8 +35,9 @@
 //!   `≥ 0`, `dt` is finite, `> 0` and the scene's step; `0 < steps`,
 //!   `step ≤ steps`, and `steps` is the scene's step count; the state has
 //!   `6n` finite numbers for the scene's `n` particles; the integrator's
-//!   memory is finite (an adaptive method's next step is NaN only before
-//!   its first step, finite and `> 0` after).
+//!   memory is finite but for the "none" (NaN) of an adaptive method's
+//!   step before its first step or of an implicit method's solver strategy,
+//!   and an adaptive method's next step is finite and `> 0` after step 0.
 //!
 //! # Counters
 //!
@@ -302,11 +303,18 @@ impl Checkpoint {
         {
             return Err(format!("state[{i}] = {} is not finite", v.0));
         }
-        let adaptive = matches!(self.scene.integrator.name.as_str(), "dopri5" | "dop853");
-        // NaN is an adaptive method's "no step yet" (only before step 1).
-        if let Some((i, v)) = self.memory.iter().enumerate().find(|(i, v)| {
-            !v.0.is_finite() && !(adaptive && *i == 0 && self.step == 0 && v.0.is_nan())
-        }) {
+        let name = self.scene.integrator.name.as_str();
+        let adaptive = matches!(name, "dopri5" | "dop853");
+        // NaN in the first place is "none": an adaptive method's step before
+        // its first step, an implicit method's unobserved solver strategy.
+        let none_allowed =
+            (adaptive && self.step == 0) || matches!(name, "backward-euler" | "implicit-midpoint");
+        if let Some((i, v)) = self
+            .memory
+            .iter()
+            .enumerate()
+            .find(|(i, v)| !v.0.is_finite() && !(none_allowed && *i == 0 && v.0.is_nan()))
+        {
             return Err(format!("memory[{i}] = {} is not finite", v.0));
         }
         if adaptive && self.step > 0 {
