@@ -154,7 +154,8 @@ fn a_short_hex_number_is_refused_for_its_digit_count() {
 fn values_out_of_range_are_refused() {
     let (p, text) = a_checkpoint("dopri5", "range");
     let good = Checkpoint::from_text(&text, &p).unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut Checkpoint)>)> = vec![
+    type Change = Box<dyn Fn(&mut Checkpoint)>;
+    let cases: Vec<(&str, Change)> = vec![
         (
             "time = -1",
             Box::new(|c| {

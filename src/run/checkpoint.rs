@@ -313,7 +313,7 @@ impl Checkpoint {
             .memory
             .iter()
             .enumerate()
-            .find(|(i, v)| !v.0.is_finite() && !(none_allowed && *i == 0 && v.0.is_nan()))
+            .find(|(i, v)| !(v.0.is_finite() || none_allowed && *i == 0 && v.0.is_nan()))
         {
             return Err(format!("memory[{i}] = {} is not finite", v.0));
         }
