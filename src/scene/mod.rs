@@ -111,9 +111,18 @@ fn describe(code: &ron::Error) -> (String, Option<String>) {
 
 /// Parse and build a scene from RON text; `file` names it in errors.
 pub fn from_str(src: &str, file: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
+    from_str_with(src, file, &constraints::Registry::global())
+}
+
+/// [`from_str`] with the constraints of `registry`.
+pub fn from_str_with(
+    src: &str,
+    file: impl AsRef<Path>,
+    registry: &constraints::Registry,
+) -> Result<LoadedScene, SceneError> {
     let file = file.as_ref();
     let mut scene = parse(src, file)?;
-    let system = scene.build().map_err(|b| {
+    let system = scene.build_with(registry).map_err(|b| {
         let steps: Vec<locate::Step<'_>> = b
             .path
             .iter()
@@ -146,6 +155,15 @@ pub fn from_str(src: &str, file: impl AsRef<Path>) -> Result<LoadedScene, SceneE
 /// Parse and build a scene from the bytes of a file; text that is not
 /// UTF-8 is an error at its first invalid byte.
 pub fn from_bytes(bytes: &[u8], file: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
+    from_bytes_with(bytes, file, &constraints::Registry::global())
+}
+
+/// [`from_bytes`] with the constraints of `registry`.
+pub fn from_bytes_with(
+    bytes: &[u8],
+    file: impl AsRef<Path>,
+    registry: &constraints::Registry,
+) -> Result<LoadedScene, SceneError> {
     let file = file.as_ref();
     let src = std::str::from_utf8(bytes).map_err(|e| {
         let valid = e.valid_up_to();
@@ -161,11 +179,19 @@ pub fn from_bytes(bytes: &[u8], file: impl AsRef<Path>) -> Result<LoadedScene, S
             Some("a UTF-8 text file".into()),
         )
     })?;
-    from_str(src, file)
+    from_str_with(src, file, registry)
 }
 
 /// Read, parse and build the scene file at `path`.
 pub fn load(path: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
+    load_with(path, &constraints::Registry::global())
+}
+
+/// [`load`] with the constraints of `registry`.
+pub fn load_with(
+    path: impl AsRef<Path>,
+    registry: &constraints::Registry,
+) -> Result<LoadedScene, SceneError> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|e| SceneError {
         file: path.to_path_buf(),
@@ -174,7 +200,7 @@ pub fn load(path: impl AsRef<Path>) -> Result<LoadedScene, SceneError> {
         message: "the file could not be read".into(),
         expected: None,
     })?;
-    from_bytes(&bytes, path)
+    from_bytes_with(&bytes, path, registry)
 }
 
 /// The scene as RON text, one element per line, that [`parse`] reads back
