@@ -229,7 +229,7 @@ fn check_controller(
         Some((first, kind)) => Err(BuildError::new(
             vec![field("elements"), PathStep::Item(k), field("particle")],
             format!("particle {particle} is already controlled by the {kind} of elements[{first}]"),
-            "at most one controller (Fixed or Motor) per particle",
+            "at most one controller, Fixed or Motor, per particle",
         )),
     }
 }
@@ -275,7 +275,7 @@ fn check_distinct(
             return Err(BuildError::new(
                 path,
                 format!("particle {p} is listed twice in this {owner}"),
-                "distinct particles (each one once)",
+                "distinct particles, each listed once",
             ));
         }
     }
