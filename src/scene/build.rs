@@ -20,6 +20,13 @@
 //! spatial grid. Every check of the runtime (mass,
 //! finiteness, index ranges, plane normals, restitution, friction) applies;
 //! its error is placed on the field that holds the offending value.
+//!
+//! The loader also refuses, at the offending value, what the runtime would
+//! find only when stepping or not at all: a mass whose inverse `1/m` is not
+//! finite (subnormal), a spring or constraint listing one particle twice
+//! (its direction is `0/0`), a second controller (`Fixed` or `Motor`) on
+//! one particle, a motor whose circle `|cᵢ| + R` or speed `R ω`
+//! overflows, and a relative tolerance not above `10 ε`.
 
 use super::constraints;
 use super::model::{Element, FrictionModel, Scene, V3};
