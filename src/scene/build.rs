@@ -20,6 +20,13 @@
 //! spatial grid. Every check of the runtime (mass,
 //! finiteness, index ranges, plane normals, restitution, friction) applies;
 //! its error is placed on the field that holds the offending value.
+//!
+//! The loader also refuses, at the offending value, what the runtime would
+//! find only when stepping or not at all: a mass whose inverse `1/m` is not
+//! finite (subnormal), a spring or constraint listing one particle twice
+//! (its direction is `0/0`), a second controller (`Fixed` or `Motor`) on
+//! one particle, a motor whose circle `|cᵢ| + R` or speed `R ω`
+//! overflows, and a relative tolerance not above `10 ε`.
 
 use super::constraints;
 use super::model::{Element, FrictionModel, Scene, V3};
@@ -229,7 +236,7 @@ fn check_controller(
         Some((first, kind)) => Err(BuildError::new(
             vec![field("elements"), PathStep::Item(k), field("particle")],
             format!("particle {particle} is already controlled by the {kind} of elements[{first}]"),
-            "at most one controller (Fixed or Motor) per particle",
+            "at most one controller, Fixed or Motor, per particle",
         )),
     }
 }
@@ -275,7 +282,7 @@ fn check_distinct(
             return Err(BuildError::new(
                 path,
                 format!("particle {p} is listed twice in this {owner}"),
-                "distinct particles (each one once)",
+                "distinct particles, each listed once",
             ));
         }
     }
