@@ -80,7 +80,7 @@ pub fn measure(problem: &Problem, setting: &Setting, delta: f64, draws: usize) -
         .map(|k| problem.t_end * k as f64 / problem.intervals as f64)
         .collect();
     let mut sep = vec![0.0f64; times.len()];
-    let mut rng = SplitMix(0x5eed_0f_c0d1);
+    let mut rng = SplitMix(0x5EED_0FC0_D1E5);
     let mut used = 0;
     for _ in 0..draws {
         let mut sys = base_sys.clone();

@@ -786,7 +786,7 @@ pub fn report(
         let _ = writeln!(
             md,
             "| {name} | {} | {} | {} | {stable} |",
-            best.map_or("not reached".into(), |p| study::setting_label(p)),
+            best.map_or("not reached".into(), study::setting_label),
             best.map_or("—".into(), |p| format!("{:.2e}", p.error)),
             best.map_or("—".into(), |p| format!("{:.3e}", p.wall_min)),
         );
