@@ -25,8 +25,9 @@
 //!    by more than 10³ (measured with DOP853 at rtol 1e-12, no implicit
 //!    method involved), so a round-off seed grows to the errors observed;
 //! 4. the report says so: `recommendation.json` carries
-//!    `conditioning.growth ≥ 1e3` and a horizon, and `report.md` calls the
-//!    scene ill-conditioned.
+//!    `conditioning.growth ≥ 1e3` and a horizon, `report.md` calls the
+//!    scene ill-conditioned, and over `[0, horizon]` the backward Euler
+//!    runs are `ok`.
 
 use phasespace::report::{conditioning, study, user};
 use phasespace::sim::integrate::{BackwardEuler, ImplicitMidpoint, ImplicitSettings, Integrator};
@@ -275,6 +276,25 @@ fn the_bridge_report_says_it_is_ill_conditioned() {
     let text = std::fs::read_to_string(md).unwrap();
     assert!(text.contains("ill-conditioned"), "{text}");
     assert!(text.contains("backward-euler has no `ok` run"), "{text}");
+    // Over [0, horizon] the same backward Euler runs converge.
+    let within = &text[text
+        .find("### Within the horizon")
+        .expect("a horizon section")..];
+    let row = within
+        .lines()
+        .find(|l| l.starts_with("| backward-euler |"))
+        .unwrap();
+    let ok: usize = row
+        .split('|')
+        .nth(2)
+        .unwrap()
+        .trim()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(ok >= 3, "{row}");
     let json = std::fs::read_to_string(dir.join("recommendation.json")).unwrap();
     let field = |name: &str| -> f64 {
         let at = json

@@ -1,15 +1,23 @@
 //! Reports of error against run time and of stability: `phasespace report`.
 //!
 //! * [`general`] — the built-in study: work-precision diagrams (maximum
-//!   position error against median wall time and against force
-//!   evaluations, log–log, one line per integrator) on problems with
-//!   independent references ([`problems`]), the measured order of every
-//!   integrator on every problem ([`study::measured_order`]), the stability
-//!   map of the stiff chain with its theoretical limit ([`stability`]), the
-//!   survival table of the extreme scenes ([`extreme`]), and what each
-//!   example scene leaves out ([`leaves_out`]).
+//!   position error against wall time and against force evaluations,
+//!   log–log, one line per integrator) on problems whose references state
+//!   their method and accuracy, checked by a second, independent method
+//!   ([`problems`]); every run's status ([`study::classify`]: `ok`,
+//!   `diverged`, `not-converging`, `below-reference`), only `ok` and
+//!   `below-reference` runs drawn; the order verdict of every integrator
+//!   on every problem ([`study::order_verdict`]); each problem's
+//!   conditioning ([`conditioning`]); the stability map of the stiff chain
+//!   with its damped theoretical limit and the boundary bisected per row
+//!   ([`stability`]); the survival table of the extreme scenes
+//!   ([`extreme`]); and what each example scene leaves out
+//!   ([`leaves_out`]). Timings come from interleaved rounds ([`sweep`]),
+//!   with the machine and its load in the report ([`machine`]).
 //! * [`user`] — the same study on a user's scene file, whose reference is
-//!   computed ([`user::reference`]), ending with a recommendation.
+//!   computed and checked ([`user::reference`]), ending with a
+//!   recommendation refined by bisection, confirmed by a fresh run and
+//!   written to `recommendation.json`.
 //!
 //! Everything goes into one folder: `report.md`, one SVG per plot and a CSV
 //! of every measured point.

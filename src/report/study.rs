@@ -14,16 +14,21 @@
 //! Measured per setting ([`Point`]):
 //!
 //! ```text
-//! error = max_k max_i |x_i(t_k) − x_i^ref(t_k)|        (m)
-//! cost  = median wall time of `repeats` runs (s; fewer once they add up to
-//!         over a second), and force evaluations
+//! error       = max_k max_i |x_i(t_k) − x_i^ref(t_k)|     (m)
+//! final error = max_i |x_i(T) − x_i^ref(T)|               (m)
+//! cost        = wall time (minimum and median over the repeats; s), and
+//!               force evaluations
 //! ```
 //!
-//! The measured order of a fixed-step method is the least-squares slope of
-//! `log error` against `log dt` over its points with error in
-//! `[1e-11, 1e-1]` (outside, roundoff or the pre-asymptotic range bend the
-//! line); for an adaptive method the slope against `log(evaluations)` is
-//! reported as `−p` ("error ∝ work^−p"), from at least three points.
+//! Every point then gets a [`Status`] from its error, the problem's scale,
+//! the reference's stated accuracy and its neighbours in the sweep
+//! ([`classify`]), and the order of a method is judged from its `ok`
+//! points alone ([`order_verdict`]: local orders per halving, settled or
+//! not; adaptive methods against evaluations and rtol, or
+//! `stability-bound`). [`measured_order`] is the plain least-squares slope
+//! of `log error` against `log dt` over points with error in
+//! `[1e-11, 1e-1]` (against `log evaluations`, as `−p`, for adaptive
+//! methods).
 
 use phasespace_sim::collide::{Colliding, Policy};
 use phasespace_sim::integrate::{by_name, AdaptiveRk, Dop853, Dopri5, EmbeddedPair, Integrator};
@@ -150,6 +155,9 @@ pub struct Point {
     pub finished: bool,
     /// Position error at the final output time (m); infinite when failed.
     pub final_error: f64,
+    /// Position error at each output time (max over particles; m); empty
+    /// when the run failed.
+    pub errors: Vec<f64>,
     /// The run's status ([`classify`]); `Ok` until classified.
     pub status: Status,
     /// Why the status is not `ok` (empty when it is).
@@ -515,6 +523,30 @@ fn point_of(
         },
         status: Status::Ok,
         reason: String::new(),
+        errors: traj.as_ref().map_or(Vec::new(), |t| {
+            t.iter()
+                .zip(&problem.reference)
+                .map(|(x, y)| max_error(&vec![x.clone()], &vec![y.clone()]))
+                .collect()
+        }),
+    }
+}
+
+impl Point {
+    /// This point with its error taken over the output times `t_k ≤ until`
+    /// only (`interval` apart), unclassified.
+    pub fn until(&self, until: f64, interval: f64) -> Point {
+        let mut p = self.clone();
+        let k = ((until / interval) + 1e-9).floor() as usize;
+        if !p.errors.is_empty() {
+            p.error = p.errors[..=k.min(p.errors.len() - 1)]
+                .iter()
+                .copied()
+                .fold(0.0, f64::max);
+        }
+        p.status = Status::Ok;
+        p.reason.clear();
+        p
     }
 }
 

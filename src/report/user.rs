@@ -629,6 +629,40 @@ pub fn report(
          `below-reference`, `ok`.\n\n{excluded}",
         problem.scale
     );
+    if let Some(h) = cond.horizon(tolerance) {
+        // The same runs judged over [0, horizon]: what a method can be held to.
+        let mut within: Vec<Point> = points.iter().map(|p| p.until(h, interval)).collect();
+        study::classify(&mut within, problem.scale, problem.reference_accuracy);
+        let _ = writeln!(
+            md,
+            "### Within the horizon\n\nThe same runs with the error taken over [0, {h:.3}] s only (the horizon for {tolerance:.1e} m), where a method can be held to the reference:\n\n| integrator | status over [0, {h:.3}] s | error over [0, {h:.3}] s per setting, coarse to fine (m) | order |\n|---|---|---|---|"
+        );
+        for (n, o) in super::orders(&within) {
+            let mine: Vec<&Point> = within.iter().filter(|p| p.integrator == n).collect();
+            let ok = mine
+                .iter()
+                .filter(|p| p.status == study::Status::Ok)
+                .count();
+            let errs = mine
+                .iter()
+                .map(|p| {
+                    if p.finished {
+                        format!("{:.2e}", p.error)
+                    } else {
+                        "failed".into()
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(", ");
+            let _ = writeln!(
+                md,
+                "| {n} | {ok} of {} `ok` | {errs} | {} |",
+                mine.len(),
+                o.cell()
+            );
+        }
+        let _ = writeln!(md);
+    }
     let _ = writeln!(
         md,
         "Order per integrator (from `ok` runs; local orders per halving in brackets; `settled` when the last two agree within ±0.3; adaptive: against evaluations, and error against rtol):\n\n| integrator | order |\n|---|---|"
