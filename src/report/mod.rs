@@ -72,7 +72,8 @@ fn logspace(a: f64, b: f64, per_decade: usize) -> Vec<f64> {
 }
 
 impl Config {
-    /// `--quick`: under 2 minutes on 2 cores.
+    /// `--quick`: the small sweep (cloth-8, half a decade per stability
+    /// cell, 3 timing rounds).
     pub fn quick() -> Self {
         Self {
             per_output: vec![1, 2, 4, 8, 16, 32],
@@ -89,7 +90,8 @@ impl Config {
         }
     }
 
-    /// The full report: under 20 minutes on 2 cores.
+    /// The full report: the large sweep (cloth-32, a quarter decade per
+    /// stability cell, 5 timing rounds).
     pub fn full() -> Self {
         Self {
             per_output: vec![1, 2, 4, 8, 16, 32, 64, 128, 256],
