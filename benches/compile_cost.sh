@@ -141,13 +141,16 @@ cpu() {
 build() {
     local dir=$scratch/$1 profile=$2
     cargo clean --manifest-path "$dir/Cargo.toml" -p "$1" --profile "$profile" -q 2>/dev/null || true
-    CARGO_INCREMENTAL=0 cpu cargo build --manifest-path "$dir/Cargo.toml" --profile "$profile" -q
+    cpu cargo build --manifest-path "$dir/Cargo.toml" --profile "$profile" -q
 }
 
 median() { sort -n | awk '{ a[NR] = $1 } END { print (NR % 2) ? a[(NR + 1) / 2] : (a[NR / 2] + a[NR / 2 + 1]) / 2 }'; }
 
 echo "phasespace at $(git -C "$here" rev-parse --short HEAD)$(git -C "$here" diff --quiet || echo '+changes'), $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "building the dependencies (not timed) ..."
+# Incremental off here too: it is part of the path dependencies'
+# fingerprint, and a change would rebuild them inside a timed build.
+export CARGO_INCREMENTAL=0
 for profile in release dev; do
     for crate in cc_one cc_twenty; do
         cargo build --manifest-path "$scratch/$crate/Cargo.toml" --profile "$profile" -q
