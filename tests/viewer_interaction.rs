@@ -1213,3 +1213,94 @@ fn example_scene_motion_stays_in_view() {
         }
     }
 }
+
+/// The scene picker lists `examples/scenes` and opens the one chosen
+/// (undoable like Load).
+#[test]
+fn scene_picker_opens_an_example() {
+    let mut h = harness(still_scene());
+    assert!(
+        h.state()
+            .example_scenes
+            .iter()
+            .any(|p| p.ends_with("bouncing_box.ron")),
+        "{:?}",
+        h.state().example_scenes
+    );
+    h.get_by_role_and_label(egui::accesskit::Role::ComboBox, "Example scenes")
+        .click();
+    h.step();
+    h.step();
+    h.get_by_label("bouncing_box").click();
+    h.step();
+    h.step();
+    let app = h.state();
+    assert_eq!(
+        app.model.scene().name,
+        "bouncing_box",
+        "status {:?}",
+        app.status
+    );
+    assert_eq!(app.model.particles().len(), 8);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(h.state().model.particles().len(), 0, "undo goes back");
+}
+
+/// The live readouts are the quantities they name: `max |C|` is the
+/// largest `||a − b| − r|` over the springs at the live positions, the
+/// energy drift is `E(now) − E(at Run)`, and a clicked spring's inspector
+/// shows its rest length and current length.
+#[test]
+fn readouts_show_max_c_and_energy_drift() {
+    use phasespace::viewer::format::quantity;
+    let mut h = harness(ViewerApp::empty());
+    let c = view_center(&h);
+    click(&mut h, c + egui::vec2(-100.0, 0.0));
+    click(&mut h, c + egui::vec2(100.0, 0.0));
+    let (a, b) = (
+        h.state().screen_of(0).unwrap(),
+        h.state().screen_of(1).unwrap(),
+    );
+    drag(&mut h, a, b);
+    ctrl_click(&mut h, a);
+    let e0 = h.state().runner.system().energy().total();
+    h.key_press(Key::Space);
+    h.run_steps(15);
+    h.key_press(Key::Space);
+    h.step();
+    let app = h.state();
+    assert!(!app.runner.running);
+    let x = app.runner.system().positions();
+    let s = *app.model.springs().next().unwrap();
+    let l = (x[s.a] - x[s.b]).norm();
+    let c_now = (l - s.rest).abs();
+    assert!(c_now > 1e-4, "the spring stretched: {c_now}");
+    h.get_by_label(&format!(
+        "max |C| over springs (|l| − r): {}",
+        quantity(c_now, "m")
+    ));
+    let drift = app.runner.system().energy().total() - e0;
+    h.get_by_label(&format!(
+        "energy drift E − E₀ since Run: {}",
+        quantity(drift, "J")
+    ));
+    // Click the spring's middle (Build tool on a spring adds a particle,
+    // so inspect with the Fix tool, which leaves springs alone).
+    h.state_mut().tool = Tool::Fix;
+    let (pa, pb) = (
+        h.state().screen_of(0).unwrap(),
+        h.state().screen_of(1).unwrap(),
+    );
+    let mid = pa + (pb - pa) * 0.5;
+    click(&mut h, mid);
+    h.hover_at(mid);
+    h.step();
+    h.get_by_label_contains("spring 0 (0 – 1)");
+    h.get_by_label(&format!(
+        "rest {} · length {} · C {}",
+        quantity(s.rest, "m"),
+        quantity(l, "m"),
+        quantity(l - s.rest, "m")
+    ));
+}

@@ -184,18 +184,19 @@ impl BlowUpGuard {
 
     /// Called after every accepted step: at a checkpoint, test `sys`
     /// against the oldest checkpoint and record it if it passes.
-    /// `mouse_energy` is the energy in the mouse spring now (J).
+    /// `mouse_energy` gives the energy in the mouse springs now (J),
+    /// evaluated at checkpoints only.
     pub fn after_step(
         &mut self,
         sys: &ParticleSystem,
         dt: f64,
-        mouse_energy: f64,
+        mouse_energy: impl FnOnce() -> f64,
     ) -> Result<(), Jump> {
         self.since += 1;
         if self.since < Self::every(dt) && !self.kept.is_empty() {
             return Ok(());
         }
-        self.check(sys, mouse_energy)?;
+        self.check(sys, mouse_energy())?;
         self.record(sys);
         Ok(())
     }

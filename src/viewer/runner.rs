@@ -407,9 +407,12 @@ impl Runner {
             let failure = match self.stepper.step(&mut self.sys, dt) {
                 Err(e) => Some(e.to_string()),
                 Ok(()) => {
-                    let mouse =
-                        grab::stored_energy(self.grabbed_all().iter(), self.sys.positions());
-                    match self.guard.after_step(&self.sys, dt, mouse) {
+                    let (sys, handles) = (&self.sys, &self.mouse);
+                    let mouse = || {
+                        let springs = handles.iter().filter_map(|&h| sys.force(h));
+                        grab::stored_energy(springs, sys.positions())
+                    };
+                    match self.guard.after_step(sys, dt, mouse) {
                         Ok(()) => None,
                         Err(Jump::Energy { energy, bound }) => Some(format!(
                             "kinetic + elastic energy {} passed {}",

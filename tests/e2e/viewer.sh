@@ -57,7 +57,7 @@ if [ -z "${PHASESPACE_BIN:-}" ]; then
     cargo build --release --features viewer --bin phasespace
     PHASESPACE_BIN="$target/release/phasespace"
 fi
-bin="$PHASESPACE_BIN"
+bin="$(realpath "$PHASESPACE_BIN")"
 timeout_s="${E2E_TIMEOUT:-60}"
 
 work="$(mktemp -d)"
