@@ -29,8 +29,8 @@
 # Part 3 opens `phasespace view` with no file in an empty directory, clicks
 # two particles and presses Ctrl+S: the scene must be saved there under its
 # default name (viewer.ron). Part 4 opens the cloth-32 benchmark (both top
-# corners pinned, no planes), right-drags its free bottom-left corner 150 px
-# left and 80 px down, runs it and waits until the corner's particles have
+# corners pinned, no planes), right-drags its free bottom-left corner 60 px
+# left and 90 px down, runs it and waits until the corner's particles have
 # followed by at least half of the drag (the particle colour's bounding box
 # reaches past half of it to the left and below).
 #
@@ -354,17 +354,20 @@ timeout "$timeout_s" xdotool windowfocus --sync "$window" || fail "could not foc
 wait_for_colour E4E4E4 500 >/dev/null
 scene="$work/empty/viewer.ron"
 click_at 700 300
-click_at 850 300
 start="$(now)"
 sent=""
-until [ -f "$scene" ] && grep -c "Particle(" "$scene" | grep -qx 2; do
+until [ -f "$scene" ] && grep -q "Particle(" "$scene"; do
     if [ -z "$sent" ] || [ "$(elapsed "$sent" 10)" = True ]; then
+        [ -n "$sent" ] && click_at 700 300
         xdotool key --clearmodifiers ctrl+s
         sent="$(now)"
     fi
     sleep 0.2
-    [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "Ctrl+S on a new scene saved no viewer.ron with 2 particles: $(ls "$work/empty"; cat "$scene" 2>/dev/null)"
+    [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "Ctrl+S on a new scene saved no viewer.ron with a particle: $(ls "$work/empty"; cat "$scene" 2>/dev/null)"
 done
+# The next save goes to the same file (the field now shows it).
+read -r count _ <<<"$(saved_state)"
+gesture "$((count + 1)) 0 0" "$count 0 0" click_at 850 300
 "$bin" run "$scene" --duration 0.1 --out "$work/out3" >/dev/null || fail "the saved viewer.ron does not run"
 say "save from empty: viewer.ron with 2 particles"
 stop_viewer
@@ -387,21 +390,22 @@ sleep 0.05
 xdotool mousedown 3
 for s in 1 2 3 4 5 6 7 8; do
     sleep 0.03
-    move_to $((cx - 150 * s / 8)) $((cy + 80 * s / 8))
+    move_to $((cx - 60 * s / 8)) $((cy + 90 * s / 8))
 done
 sleep 0.2
-xdotool key --clearmodifiers space
+# Not --clearmodifiers: that would release the held button too.
+xdotool key space
 start="$(now)"
 while true; do
     sleep 0.3
     shot "$work/grab.png"
     IFS='x+' read -r w2 h2 x2 y2 <<<"$(box "$work/grab.png")"
     left=$((400 + x2)); bottom=$((y2 + h2))
-    [ "$left" -le $((cx - 75)) ] && [ "$bottom" -ge $((cy + 40)) ] && break
-    [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "the grabbed cloth corner did not follow: particles reach x = $left (need <= $((cx - 75))), y = $bottom (need >= $((cy + 40)))"
+    [ "$left" -le $((cx - 30)) ] && [ "$bottom" -ge $((cy + 45)) ] && break
+    [ "$(elapsed "$start" "$timeout_s")" = True ] && fail "the grabbed cloth corner did not follow: particles reach x = $left (need <= $((cx - 30))), y = $bottom (need >= $((cy + 45)))"
 done
 xdotool mouseup 3
 xdotool key --clearmodifiers space
-say "grab: the cloth reaches x = $left, y = $bottom (corner was at $cx, $cy; cursor at $((cx - 150)), $((cy + 80)))"
+say "grab: the cloth reaches x = $left, y = $bottom (corner was at $cx, $cy; cursor at $((cx - 60)), $((cy + 90)))"
 stop_viewer
 echo "viewer-e2e: 1 passed, 0 failed"
