@@ -209,7 +209,7 @@ impl BlowUpGuard {
         let now = Measure::of(sys);
         let length = reference.extent.max(1.0);
         let extent_bound = EXTENT_FACTOR * length;
-        if !(now.extent <= extent_bound) {
+        if now.extent.is_nan() || now.extent > extent_bound {
             return Err(Jump::Extent {
                 extent: now.extent,
                 bound: extent_bound,
@@ -220,7 +220,7 @@ impl BlowUpGuard {
         let anchor = self.anchor.unwrap_or(reference).energy.max(0.0);
         let energy_bound = (ENERGY_FACTOR * (reference.energy.max(0.0) + floor))
             .min(ANCHOR_FACTOR * (anchor + floor));
-        if !(now.energy <= energy_bound) {
+        if now.energy.is_nan() || now.energy > energy_bound {
             return Err(Jump::Energy {
                 energy: now.energy,
                 bound: energy_bound,

@@ -691,7 +691,8 @@ pub fn energy_bounds(h: &VecDeque<EnergySample>) -> [[f64; 2]; 2] {
             }
         }
     }
-    if !(lo <= hi) {
+    // No finite sample: lo = ∞ > hi = −∞.
+    if lo > hi {
         (lo, hi) = (0.0, 1.0);
     }
     let span = (hi - lo).max(1e-3);
