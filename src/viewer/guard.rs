@@ -184,18 +184,19 @@ impl BlowUpGuard {
 
     /// Called after every accepted step: at a checkpoint, test `sys`
     /// against the oldest checkpoint and record it if it passes.
-    /// `mouse_energy` is the energy in the mouse spring now (J).
+    /// `mouse_energy` gives the energy in the mouse springs now (J),
+    /// evaluated at checkpoints only.
     pub fn after_step(
         &mut self,
         sys: &ParticleSystem,
         dt: f64,
-        mouse_energy: f64,
+        mouse_energy: impl FnOnce() -> f64,
     ) -> Result<(), Jump> {
         self.since += 1;
         if self.since < Self::every(dt) && !self.kept.is_empty() {
             return Ok(());
         }
-        self.check(sys, mouse_energy)?;
+        self.check(sys, mouse_energy())?;
         self.record(sys);
         Ok(())
     }
@@ -208,7 +209,7 @@ impl BlowUpGuard {
         let now = Measure::of(sys);
         let length = reference.extent.max(1.0);
         let extent_bound = EXTENT_FACTOR * length;
-        if !(now.extent <= extent_bound) {
+        if now.extent.is_nan() || now.extent > extent_bound {
             return Err(Jump::Extent {
                 extent: now.extent,
                 bound: extent_bound,
@@ -219,7 +220,7 @@ impl BlowUpGuard {
         let anchor = self.anchor.unwrap_or(reference).energy.max(0.0);
         let energy_bound = (ENERGY_FACTOR * (reference.energy.max(0.0) + floor))
             .min(ANCHOR_FACTOR * (anchor + floor));
-        if !(now.energy <= energy_bound) {
+        if now.energy.is_nan() || now.energy > energy_bound {
             return Err(Jump::Energy {
                 energy: now.energy,
                 bound: energy_bound,
