@@ -18,6 +18,7 @@
 //! # Ok::<(), SimError>(())
 //! ```
 
+#[doc(inline)]
 pub use phasespace_macros::constraint;
 pub use phasespace_sim as sim;
 

@@ -736,6 +736,17 @@ impl Lowering<'_> {
     /// lowers again).
     fn helper_call(&mut self, c: &syn::ExprCall, p: &syn::ExprPath) -> Value {
         let key = path_key(&p.path);
+        const INTRINSICS: [&str; 22] = [
+            "sqrt", "exp", "ln", "sin", "cos", "tan", "sinh", "cosh", "tanh", "asin", "acos",
+            "atan", "abs", "powi", "powf", "atan2", "hypot", "min", "max", "dot", "cross", "norm",
+        ];
+        if INTRINSICS.contains(&key.as_str()) {
+            self.cx.error_spanned_by(
+                &c.func,
+                format!("unknown function `{key}`: the intrinsics are methods (`x.{key}(…)`) or, on f64, `f64::{key}(x, …)`; other calls are of `#[constraint::helper]` functions"),
+            );
+            return Value::Poison;
+        }
         let args = self.args(c.args.iter().cloned(), false);
         let Some(helper) = self.helpers.get(&key) else {
             if !self.pending.iter().any(|q| path_key(q) == key) {

@@ -1,0 +1,12 @@
+use phasespace::prelude::*;
+
+fn sq(s: f64) -> f64 {
+    s * s
+}
+
+#[constraint]
+fn f(a: Vec3, b: Vec3) -> f64 {
+    sq((a - b).x)
+}
+
+fn main() {}
