@@ -94,7 +94,7 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
                 (&mirrors, &force),
                 &value,
             );
-            original.block = Box::new(borrow_vector_arguments(&original.block));
+            *original.block = borrow_vector_arguments(&original.block);
             quote!(#original #generated)
         }
         (result, _) => {
@@ -107,7 +107,7 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
                 "`{}` did not compile: see the errors of #[constraint]",
                 sig.name
             );
-            original.block = Box::new(syn::parse_quote!({ ::core::unimplemented!(#msg) }));
+            *original.block = syn::parse_quote!({ ::core::unimplemented!(#msg) });
             original
                 .attrs
                 .push(syn::parse_quote!(#[allow(unused_variables, unreachable_code)]));

@@ -65,12 +65,12 @@ pub fn expand(args: TokenStream, input: TokenStream) -> TokenStream {
         _ => quote!(pub(crate)),
     };
     let mut function = item.clone();
-    function.block = Box::new(crate::expand::borrow_vector_arguments(&item.block));
+    *function.block = crate::expand::borrow_vector_arguments(&item.block);
     if let Err(e) = cx.check() {
         let e = e.into_compile_error();
         // The body is reported on above; rustc's reading of it would repeat it.
         let msg = format!("`{name}` did not compile: see the errors of #[constraint::helper]");
-        function.block = Box::new(syn::parse_quote!({ ::core::unimplemented!(#msg) }));
+        *function.block = syn::parse_quote!({ ::core::unimplemented!(#msg) });
         function
             .attrs
             .push(syn::parse_quote!(#[allow(unused_variables, unreachable_code)]));
