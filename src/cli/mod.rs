@@ -37,8 +37,8 @@ mod stdout;
 
 pub use stdout::{Stdout, StdoutError};
 
-use crate::scene::constraints::ConstraintKind;
 use crate::scene::constraints::Registry;
+use phasespace_sim::constraint::ConstraintKind;
 use std::ffi::OsString;
 
 /// The `phasespace` command, with the constraints a program registers.
@@ -72,6 +72,13 @@ impl Command {
             registry: Registry::standard(),
             problems: Vec::new(),
         }
+    }
+
+    /// Register the constraint type `C` (a `#[constraint]` function's
+    /// struct) under `name` for scene files; a name already taken is
+    /// reported when the command runs.
+    pub fn constraint<C: phasespace_sim::constraint::ConstraintType>(self, name: &str) -> Self {
+        self.constraint_kind(name, C::kind())
     }
 
     /// Register a constraint by its type-erased description.

@@ -367,7 +367,7 @@ impl Scene {
                 if let Some(rest) = kind.rest.filter(|r| !params.contains_key(*r)) {
                     let i = kind.parameters.iter().position(|p| *p == rest).unwrap_or(0);
                     values[i] = kind
-                        .value(particles, &values, sys.positions())
+                        .rest_value(particles, &values, sys.positions())
                         .unwrap_or(0.0);
                 }
                 kind.add(sys, particles, &values, *ks, *kd)?;
