@@ -73,7 +73,7 @@ impl Registry {
         }
         if self.get(name).is_some() {
             return Err(format!(
-                "constraint name `{name}` is taken (registered: {})",
+                "constraint name `{name}` is taken (names in use: {})",
                 self.names().join(", ")
             ));
         }
