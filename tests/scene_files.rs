@@ -537,6 +537,12 @@ fn checkpoint_resume_is_bit_identical_for_every_integrator() {
 fn resuming_without_the_integrator_memory_is_not_exact() {
     let (whole, forgot) = resume_pair("bridge.ron", "verlet", 0.2, 1e-3, 80, true);
     assert!(whole != forgot, "verlet: the memory made no difference");
-    let (whole, forgot) = resume_pair("bridge.ron", "dopri5", 0.2, 2e-2, 3, true);
-    assert!(whole != forgot, "dopri5: the memory made no difference");
+    // dopri5's next step is part of its memory: a checkpoint without it is
+    // refused rather than resumed inexactly.
+    let r = std::panic::catch_unwind(|| resume_pair("bridge.ron", "dopri5", 0.2, 2e-2, 3, true));
+    let msg = r.err().and_then(|e| e.downcast::<String>().ok()).unwrap();
+    assert!(
+        msg.contains("memory is empty: dopri5 stores its next step"),
+        "{msg}"
+    );
 }
