@@ -12,8 +12,14 @@
 //!
 //! ```text
 //! skᵢ = atol + rtol · max(|y₀ᵢ|, |y₁ᵢ|)
-//! err = √( (1/n) Σᵢ (eᵢ / skᵢ)² )           (n = number of components)
+//! err = √( (1/n) Σ_{i moving} (eᵢ / skᵢ)² )   (n = number of moving components)
 //! ```
+//!
+//! The sum and the count run over the components that can move: those of
+//! controlled particles (fixed, motors) are set by their controllers
+//! whatever the step, and are left out ([`ErrorNorm`]), so a fixed particle
+//! neither loosens the norm (by counting in `n`) nor changes the steps.
+//! `HINIT`'s norms below leave them out too.
 //!
 //! A step is accepted when `err ≤ 1`. The next step size is
 //!
@@ -41,6 +47,29 @@
 //! A step below `max(min_step, 10 u |t|)` (`u` the unit roundoff) that still
 //! fails the tolerance stops the integration with
 //! [`SimError::StepSizeUnderflow`].
+//!
+//! # Round-off floor
+//!
+//! The stages are evaluated at rounded states: each component carries an
+//! error of about one ulp, which the derivative amplifies (by `ks/m` for a
+//! spring's velocity components) and the error estimate `e = h Σⱼ Eⱼ kⱼ`
+//! passes on, linearly in `h`. Below some tolerance this noise, not the
+//! method's truncation error, sets the step, and shrinking `h` only
+//! crawls. Every 4,096 accepted steps (one evaluation) the driver measures
+//! it: with `δfᵢ = f(y + δy)ᵢ − f(y)ᵢ` for `δy` one ulp per component (its
+//! sign alternating by particle),
+//!
+//! ```text
+//! η = √( (1/n) Σ_{i moving} (c δfᵢ / skᵢ)² ),   c = Σⱼ |Eⱼ|
+//! ```
+//!
+//! is the error norm the rounding of the state alone adds per unit step.
+//! When `h η ≥ 1` for the step just taken, the rounding alone fills the
+//! tolerance: the integration stops with [`SimError::StepBelowRoundoff`],
+//! naming the time, the step and the component of largest `c δfᵢ / skᵢ`
+//! (the role of the `h < 10 u |t|` test of Hairer's codes and scipy,
+//! for a floor that comes from the state rather than the clock). The model
+//! takes the rounding as coherent, so it errs on the side of stopping.
 //!
 //! # Dense output
 //!
@@ -154,6 +183,42 @@ pub(crate) fn rms(scaled: impl Iterator<Item = f64>) -> f64 {
         0.0
     } else {
         (sum / n as f64).sqrt()
+    }
+}
+
+/// The error norm of a step: the tolerances and which components take
+/// part. Components of controlled particles cannot move (their state is
+/// the controller's, whatever the step), so they are left out of the sum
+/// and of the count `n` of the RMS norm (module docs).
+#[derive(Clone, Copy, Debug)]
+pub struct ErrorNorm<'a> {
+    /// The tolerances.
+    pub tol: &'a Tolerances,
+    /// `moving[i]`: whether component `i` takes part.
+    pub moving: &'a [bool],
+    /// The number of components that take part.
+    pub count: usize,
+}
+
+impl ErrorNorm<'_> {
+    /// `eᵢ / skᵢ` for a moving component, 0 for one left out.
+    #[inline(always)]
+    pub fn scaled(&self, i: usize, e: f64, y0: f64, y1: f64) -> f64 {
+        if self.moving[i] {
+            e / self.tol.scale(y0, y1)
+        } else {
+            0.0
+        }
+    }
+
+    /// `√(sum / n)` over the moving components (0 when there are none).
+    #[inline]
+    pub fn root_mean(&self, sum: f64) -> f64 {
+        if self.count == 0 {
+            0.0
+        } else {
+            (sum / self.count as f64).sqrt()
+        }
     }
 }
 
@@ -404,9 +469,14 @@ pub trait EmbeddedPair: sealed::Sealed + Clone + fmt::Debug + Default + Send + '
         k: &mut [Vec<f64>],
         y1: &mut [f64],
         tmp: &mut [f64],
-        tol: &Tolerances,
+        norm: &ErrorNorm<'_>,
         estimate: bool,
     ) -> Result<f64, SimError>;
+
+    /// `Σⱼ |Eⱼ|`, the weights of the stages in the error estimate
+    /// `e = h Σⱼ Eⱼ kⱼ`: the factor by which rounding in the stage
+    /// derivatives reaches the estimate (module docs, "Round-off floor").
+    fn noise_weight() -> f64;
 
     /// After acceptance: make sure `k[FSAL] = f(t + h, y₁)`.
     fn finish(
@@ -513,14 +583,19 @@ fn initial_step(
     f0: &[f64],
     y1: &mut [f64],
     f1: &mut [f64],
-    tol: &Tolerances,
+    norm: &ErrorNorm<'_>,
     order: u32,
     h_max: f64,
     probes: u32,
 ) -> Result<f64, SimError> {
+    let tol = norm.tol;
     let sk = |yi: f64| tol.atol + tol.rtol * yi.abs();
-    let dnf = rms(f0.iter().zip(y).map(|(f, yi)| f / sk(*yi)));
-    let dny = rms(y.iter().map(|yi| yi / sk(*yi)));
+    let moving = |i: &usize| norm.moving[*i];
+    let masked = |v: &dyn Fn(usize) -> f64| {
+        norm.root_mean((0..y.len()).filter(moving).map(|i| v(i) * v(i)).sum())
+    };
+    let dnf = masked(&|i| f0[i] / sk(y[i]));
+    let dny = masked(&|i| y[i] / sk(y[i]));
     let mut h = if dnf <= 1e-5 || dny <= 1e-5 {
         1e-6
     } else {
@@ -532,12 +607,7 @@ fn initial_step(
             y1[i] = y[i] + h * f0[i];
         }
         sys.derivative_at(t + h, y1, f1)?;
-        let der2 = rms(f1
-            .iter()
-            .zip(f0)
-            .zip(y)
-            .map(|((a, b), yi)| (a - b) / sk(*yi)))
-            / h;
+        let der2 = masked(&|i| (f1[i] - f0[i]) / sk(y[i])) / h;
         let der12 = der2.abs().max(dnf);
         let h1 = if der12 <= 1e-15 {
             (h * 1e-3).max(1e-6)
@@ -552,6 +622,9 @@ fn initial_step(
     }
     unreachable!("the last probe returns")
 }
+
+/// Accepted steps between two round-off probes (one evaluation each).
+const PROBE_EVERY: u32 = 4096;
 
 /// An adaptive embedded Runge–Kutta integrator (the driver of the pair `P`).
 ///
@@ -595,6 +668,12 @@ pub struct AdaptiveRk<P: EmbeddedPair> {
     dense: DenseStep,
     /// Buffer of [`sample`](Self::sample)'s interpolated states.
     sample: Vec<f64>,
+    /// Which components take part in the error norm (not those of
+    /// controlled particles), and how many; set with `y`.
+    moving: Vec<bool>,
+    n_moving: usize,
+    /// Accepted steps since the last round-off probe.
+    since_probe: u32,
     pair: PhantomData<P>,
 }
 
@@ -624,6 +703,9 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
             synced: None,
             dense: DenseStep::default(),
             sample: Vec::new(),
+            moving: Vec::new(),
+            n_moving: 0,
+            since_probe: 0,
             pair: PhantomData,
         }
     }
@@ -837,6 +919,10 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
         if self.synced != Some(sys.revision()) || !self.matches(sys)? {
             sys.get_state(&mut self.y)?;
             self.t = sys.time();
+            self.moving.clear();
+            self.moving
+                .extend((0..n).map(|i| !sys.is_controlled(i / 6)));
+            self.n_moving = self.moving.iter().filter(|m| **m).count();
             sys.derivative_at(self.t, &self.y, &mut self.k[0])?;
             self.synced = Some(sys.revision());
         }
@@ -848,6 +934,11 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
                 self.control.max_step
             };
             let (k0, rest) = self.k.split_at_mut(1);
+            let norm = ErrorNorm {
+                tol: &self.tol,
+                moving: &self.moving,
+                count: self.n_moving,
+            };
             let h = initial_step(
                 sys,
                 self.t,
@@ -855,7 +946,7 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
                 &k0[0],
                 &mut self.y1,
                 &mut rest[0],
-                &self.tol,
+                &norm,
                 P::ORDER,
                 h_max,
                 self.control.initial_probes,
@@ -927,6 +1018,11 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
                     h,
                 });
             }
+            let norm = ErrorNorm {
+                tol: &self.tol,
+                moving: &self.moving,
+                count: self.n_moving,
+            };
             let err = P::attempt(
                 sys,
                 self.t,
@@ -935,7 +1031,7 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
                 &mut self.k,
                 &mut self.y1,
                 &mut self.tmp,
-                &self.tol,
+                &norm,
                 self.fixed.is_none(),
             )?;
             if err <= 1.0 || self.fixed.is_some() {
@@ -961,9 +1057,17 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
                 }
                 self.rejected_last = false;
                 self.stats.accepted += 1;
+                let t0 = self.t;
                 std::mem::swap(&mut self.y, &mut self.y1);
                 self.k.swap(0, P::FSAL);
                 self.t = t1;
+                if self.fixed.is_none() {
+                    self.since_probe += 1;
+                    if self.since_probe >= PROBE_EVERY && !clipped {
+                        self.since_probe = 0;
+                        self.check_roundoff(sys, t0, h)?;
+                    }
+                }
                 return Ok(clipped);
             }
             // Rejected: shrink (a non-finite error shrinks by the most allowed).
@@ -985,6 +1089,54 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
                 });
             }
         }
+    }
+
+    /// The round-off probe (module docs, "Round-off floor"), after an
+    /// accepted step of size `h` from `t0` to `self.t`: with `k[0] = f(y)`,
+    /// evaluate `f` at `y` moved by one ulp per component (alternating
+    /// sign by particle) into `k[1]` (a stage buffer, free between steps),
+    /// and refuse to go on when `h η ≥ 1`.
+    fn check_roundoff(
+        &mut self,
+        sys: &mut ParticleSystem,
+        t0: f64,
+        h: f64,
+    ) -> Result<(), SimError> {
+        for (i, (out, y)) in self.tmp.iter_mut().zip(&self.y).enumerate() {
+            *out = if (i / 6) % 2 == 0 {
+                y.next_up()
+            } else {
+                y.next_down()
+            };
+        }
+        let (k0, rest) = self.k.split_at_mut(1);
+        sys.derivative_at(self.t, &self.tmp, &mut rest[0])?;
+        let c = P::noise_weight();
+        let (mut sum, mut worst, mut component) = (0.0, 0.0, 0);
+        for i in 0..self.y.len() {
+            if !self.moving[i] {
+                continue;
+            }
+            let r = c * (rest[0][i] - k0[0][i]).abs() / self.tol.scale(self.y[i], self.y[i]);
+            sum += r * r;
+            if r > worst {
+                (worst, component) = (r, i);
+            }
+        }
+        let eta = if self.n_moving == 0 {
+            0.0
+        } else {
+            (sum / self.n_moving as f64).sqrt()
+        };
+        if h * eta >= 1.0 {
+            return Err(SimError::StepBelowRoundoff {
+                integrator: P::NAME,
+                time: t0,
+                h,
+                component,
+            });
+        }
+        Ok(())
     }
 
     /// The step size after an accepted step of size `h` with error `err`.

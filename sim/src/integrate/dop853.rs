@@ -37,7 +37,7 @@
 #![allow(clippy::excessive_precision)] // coefficients as published (30 digits), checkable against dop853.f
 
 use super::adaptive::{
-    combine, hermite_terms, sealed, stage, AdaptiveRk, EmbeddedPair, StepControl, Tolerances,
+    combine, hermite_terms, sealed, stage, AdaptiveRk, EmbeddedPair, ErrorNorm, StepControl,
 };
 use crate::{ParticleSystem, SimError};
 
@@ -329,7 +329,7 @@ impl EmbeddedPair for Dop853Pair {
         k: &mut [Vec<f64>],
         y1: &mut [f64],
         tmp: &mut [f64],
-        tol: &Tolerances,
+        norm: &ErrorNorm<'_>,
         estimate: bool,
     ) -> Result<f64, SimError> {
         for i in 1..S {
@@ -344,7 +344,10 @@ impl EmbeddedPair for Dop853Pair {
         let n = y.len();
         // Both norms share the scale; the factor h is applied at the end.
         let scaled = |i: usize| -> (f64, f64) {
-            let sk = tol.scale(y[i], y1[i]);
+            if !norm.moving[i] {
+                return (0.0, 0.0);
+            }
+            let sk = norm.tol.scale(y[i], y1[i]);
             let mut bsum = 0.0;
             let mut er = 0.0;
             for j in 0..S {
@@ -359,14 +362,18 @@ impl EmbeddedPair for Dop853Pair {
             e5 += a * a;
             e3 += b * b;
         }
-        if n == 0 {
+        if norm.count == 0 {
             return Ok(0.0);
         }
         let mut deno = e5 + 0.01 * e3;
         if deno <= 0.0 {
             deno = 1.0;
         }
-        Ok(h.abs() * e5 / (n as f64 * deno).sqrt())
+        Ok(h.abs() * e5 / (norm.count as f64 * deno).sqrt())
+    }
+
+    fn noise_weight() -> f64 {
+        ER.iter().map(|e| e.abs()).sum()
     }
 
     fn finish(

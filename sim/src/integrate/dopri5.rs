@@ -46,7 +46,7 @@
 //! exponent `β = 0.04`.
 
 use super::adaptive::{
-    combine, hermite_terms, rms, sealed, stage, AdaptiveRk, EmbeddedPair, StepControl, Tolerances,
+    combine, hermite_terms, sealed, stage, AdaptiveRk, EmbeddedPair, ErrorNorm, StepControl,
 };
 use crate::{ParticleSystem, SimError};
 
@@ -167,7 +167,7 @@ impl EmbeddedPair for Dopri5Pair {
         k: &mut [Vec<f64>],
         y1: &mut [f64],
         tmp: &mut [f64],
-        tol: &Tolerances,
+        norm: &ErrorNorm<'_>,
         estimate: bool,
     ) -> Result<f64, SimError> {
         for i in 1..S - 1 {
@@ -180,10 +180,18 @@ impl EmbeddedPair for Dopri5Pair {
             return Ok(0.0);
         }
         let k = &*k;
-        Ok(rms((0..y.len()).map(|i| {
-            let e: f64 = (0..S).map(|j| E[j] * k[j][i]).sum();
-            h * e / tol.scale(y[i], y1[i])
-        })))
+        let sum: f64 = (0..y.len())
+            .map(|i| {
+                let e: f64 = (0..S).map(|j| E[j] * k[j][i]).sum();
+                let r = norm.scaled(i, h * e, y[i], y1[i]);
+                r * r
+            })
+            .sum();
+        Ok(norm.root_mean(sum))
+    }
+
+    fn noise_weight() -> f64 {
+        E.iter().map(|e| e.abs()).sum()
     }
 
     fn finish(

@@ -37,7 +37,9 @@ mod rk4;
 mod symplectic_euler;
 mod verlet;
 
-pub use adaptive::{AdaptiveRk, DenseStep, EmbeddedPair, StepControl, StepStats, Tolerances};
+pub use adaptive::{
+    AdaptiveRk, DenseStep, EmbeddedPair, ErrorNorm, StepControl, StepStats, Tolerances,
+};
 pub use backward_euler::{BackwardEuler, ImplicitSettings, ImplicitStats, NewtonSettings};
 pub use dop853::{Dop853, Dop853Pair};
 pub use dopri5::{Dopri5, Dopri5Pair};
