@@ -33,7 +33,7 @@ fn run_until_stop<P: EmbeddedPair>(
 }
 
 /// The stiff chain at `rtol = 10⁻¹²`, `atol = 10⁻¹⁵` stops with the typed
-/// error after at most two probes (8,192 steps, where it took ≈ 3·10⁶
+/// error after at most 18 probes (73,728 steps, where it took ≈ 3·10⁶
 /// before), for both pairs; the limiting component is a velocity of a
 /// chain particle (not the anchor's).
 #[test]
@@ -58,7 +58,7 @@ fn the_stiff_chain_at_a_round_off_tolerance_stops_with_a_typed_error() {
                 component,
             }) => {
                 assert_eq!(integrator, name);
-                assert!(steps <= 2 * 4096, "{name}: {steps} steps");
+                assert!(steps <= 18 * 4096, "{name}: {steps} steps");
                 assert!(
                     time > 0.0 && time < 1.0 && h > 0.0,
                     "{name}: t {time} h {h}"
@@ -96,7 +96,7 @@ fn the_stiff_chain_at_an_attainable_tolerance_runs_through() {
 fn dop853_stops_where_its_step_count_shows_rounding() {
     let (steps, result) = run_until_stop(Dop853::with_tolerances(1e-10, 1e-13).unwrap(), 1_000_000);
     assert!(
-        matches!(result, Err(SimError::StepBelowRoundoff { .. })) && steps <= 2 * 4096,
+        matches!(result, Err(SimError::StepBelowRoundoff { .. })) && steps <= 18 * 4096,
         "{steps} {result:?}"
     );
 }

@@ -64,8 +64,8 @@
 //! ```
 //!
 //! is the error norm the rounding of the state alone adds per unit step.
-//! When `h η ≥ 1` for the step just taken, the rounding alone fills the
-//! tolerance: the integration stops with [`SimError::StepBelowRoundoff`],
+//! When `h η ≥ 1` on 16 consecutive probes (65,536 steps), the rounding
+//! alone fills the tolerance: the integration stops with [`SimError::StepBelowRoundoff`],
 //! naming the time, the step and the component of largest `c δfᵢ / skᵢ`
 //! (the role of the `h < 10 u |t|` test of Hairer's codes and scipy,
 //! for a floor that comes from the state rather than the clock). The model
@@ -625,6 +625,11 @@ fn initial_step(
 
 /// Accepted steps between two round-off probes (one evaluation each).
 const PROBE_EVERY: u32 = 4096;
+/// Consecutive probes with `h η ≥ 1` before the driver stops (module docs,
+/// "Round-off floor"): the truss bridge at `rtol = 10⁻¹²` shows `h η ≈ 4.7`
+/// on one probe and still meets its tolerance (checked against RK4 with
+/// Richardson extrapolation), so one probe is no proof.
+const NOISY_PROBES: u32 = 16;
 
 /// An adaptive embedded Runge–Kutta integrator (the driver of the pair `P`).
 ///
@@ -674,6 +679,7 @@ pub struct AdaptiveRk<P: EmbeddedPair> {
     n_moving: usize,
     /// Accepted steps since the last round-off probe.
     since_probe: u32,
+    noisy_probes: u32,
     pair: PhantomData<P>,
 }
 
@@ -706,6 +712,7 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
             moving: Vec::new(),
             n_moving: 0,
             since_probe: 0,
+            noisy_probes: 0,
             pair: PhantomData,
         }
     }
@@ -1134,7 +1141,12 @@ impl<P: EmbeddedPair> AdaptiveRk<P> {
         } else {
             (sum / self.n_moving as f64).sqrt()
         };
-        if h * eta >= 1.0 {
+        if h * eta < 1.0 {
+            self.noisy_probes = 0;
+            return Ok(());
+        }
+        self.noisy_probes += 1;
+        if self.noisy_probes >= NOISY_PROBES {
             return Err(SimError::StepBelowRoundoff {
                 integrator: P::NAME,
                 time: t0,
