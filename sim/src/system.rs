@@ -293,13 +293,14 @@ impl ParticleSystem {
         for &i in particles {
             self.check_index(force.kind(), i)?;
         }
-        if let Some(particle) = repeated(particles) {
-            return Err(SimError::RepeatedParticle {
+        force.validate()?;
+        match repeated(particles) {
+            Some(particle) => Err(SimError::RepeatedParticle {
                 force: force.kind(),
                 particle,
-            });
+            }),
+            None => Ok(()),
         }
-        force.validate()
     }
 
     fn check_index(&self, owner: &'static str, i: usize) -> Result<(), SimError> {

@@ -420,22 +420,14 @@ impl<L: PairLaw> Force for PairForce<L> {
         self.law.validate()?;
         check_cutoff(kind, self.law.cutoff())?;
         error::check_non_negative(kind, "damping", self.damping)?;
-        let mut sorted = self.particles.clone();
-        sorted.sort_unstable();
-        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-            return Err(SimError::InvalidParameter {
-                owner: kind,
-                parameter: "particles (listed twice)",
-                expected: "each particle at most once",
-                value: w[0] as f64,
-            });
-        }
-        if sorted.len() > u32::MAX as usize {
+        // A particle listed twice is refused by the system
+        // (`SimError::RepeatedParticle`).
+        if self.particles.len() > u32::MAX as usize {
             return Err(SimError::InvalidParameter {
                 owner: kind,
                 parameter: "particle count",
                 expected: "at most 2³² − 1",
-                value: sorted.len() as f64,
+                value: self.particles.len() as f64,
             });
         }
         Ok(())
