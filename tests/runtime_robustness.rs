@@ -116,7 +116,7 @@ fn a_second_controller_on_one_particle_is_refused() {
         }
     );
     let motor = CircleMotor::new(Vec3::zeros(), 0.5, 1.0, 0.0);
-    let err = sys.control(0, motor.clone()).unwrap_err();
+    let err = sys.control(0, motor).unwrap_err();
     assert!(
         matches!(err, SimError::AlreadyControlled { particle: 0, existing: "fixed", controller } if controller != "fixed"),
         "{err}"

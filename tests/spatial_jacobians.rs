@@ -186,7 +186,7 @@ fn bad_input_is_refused_with_a_typed_error() {
         .add_force(PairForce::new(law).on(vec![1, 2, 1]))
         .unwrap_err();
     assert!(
-        matches!(e, SimError::InvalidParameter { value, .. } if value == 1.0),
+        matches!(e, SimError::RepeatedParticle { particle: 1, .. }),
         "{e}"
     );
     let e = sys
