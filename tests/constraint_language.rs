@@ -21,6 +21,10 @@
 //! `J`; `Ċ = J·v + ∂C/∂t` with `∂C/∂t` by differences in `t`; `∂Ċ/∂x`
 //! equals differences of `Ċ` at fixed `v`; the fused evaluations agree.
 
+// The checks index J and H by particle and axis to name the entry in
+// their messages; `!(d.y < w)` is the negation the language must accept.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 use phasespace::prelude::*;
 use phasespace::sim::constraint::ConstraintKind;
 use proptest::prelude::*;
