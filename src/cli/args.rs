@@ -50,7 +50,7 @@ summary saying where and why it stopped, then exits with status 1."
 pub(super) struct ReportArgs {
     /// A scene file to study instead of the built-in problems.
     pub scene: Option<PathBuf>,
-    /// Smaller sweeps: the built-in report in under 2 minutes on 2 cores.
+    /// Smaller sweeps: the built-in report in about half a minute on 2 cores.
     #[arg(long)]
     pub quick: bool,
     /// Output folder.
