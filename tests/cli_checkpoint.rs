@@ -8,17 +8,8 @@ use phasespace::run::{Checkpoint, Exact};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_phasespace"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR")).env("CI", "true");
-    c
-}
-
-fn scene(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("examples/scenes")
-        .join(name)
-}
+mod common;
+use common::{bin, scene};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("phasespace-ckpt-{name}"));
